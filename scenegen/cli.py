@@ -1,0 +1,182 @@
+"""``scenegen`` command line.  Thin: parse, then call the library.
+
+    scenegen [--scenes N --layout boxes|room|mixed --out DIR --seed S --workers W ...]
+    scenegen inspect DIR [--json]
+    scenegen validate DIR
+    scenegen merge OUT SHARD_DIR...
+    scenegen export-coco DIR [--out FILE] [--split train|val|test]
+"""
+from __future__ import annotations
+
+import argparse
+import difflib
+import json
+import sys
+
+from . import __version__
+from .config import ConfigError, GenConfig, build, load_file, parse_range, parse_shard
+from .dataset import SPLITS, DatasetError
+
+SUBCOMMANDS = ("generate", "inspect", "validate", "merge", "export-coco")
+
+
+def _range_arg(name):
+    def parse(text):
+        try:
+            return parse_range(text, name)
+        except ConfigError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+    return parse
+
+
+def _shard_arg(text):
+    try:
+        return parse_shard(text)
+    except ConfigError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def generate_parser() -> argparse.ArgumentParser:
+    d = GenConfig()
+    ap = argparse.ArgumentParser(
+        prog="scenegen", allow_abbrev=False, argument_default=argparse.SUPPRESS,
+        description="Generate a fetchlab dataset of PyBullet scenes.  Other commands: "
+                    + ", ".join(SUBCOMMANDS[1:]) + " (scenegen COMMAND --help).")
+    ap.add_argument("--version", action="version", version=f"scenegen {__version__}")
+    ap.add_argument("--config", help="TOML or YAML file with any of these settings")
+    ap.add_argument("--scenes", type=int, help=f"number of scenes (default {d.scenes})")
+    ap.add_argument("--layout", choices=["boxes", "room", "mixed"],
+                    help=f"scene layout (default {d.layout})")
+    ap.add_argument("--out", help="output folder (default ./dataset)")
+    ap.add_argument("--seed", type=int, help=f"base seed (default {d.seed})")
+    ap.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    ap.add_argument("--width", type=int, help=f"image width (default {d.width})")
+    ap.add_argument("--height", type=int, help=f"image height (default {d.height})")
+    ap.add_argument("--box-objects", type=_range_arg("--box-objects"), dest="box_objects",
+                    help="objects per boxes scene, MIN-MAX (default %d-%d)" % d.box_objects)
+    ap.add_argument("--room-objects", type=_range_arg("--room-objects"), dest="room_objects",
+                    help="objects per room scene, MIN-MAX (default %d-%d)" % d.room_objects)
+    ap.add_argument("--room-sources", type=_range_arg("--room-sources"), dest="room_sources",
+                    help="furniture pieces per room, MIN-MAX (default %d-%d)" % d.room_sources)
+    ap.add_argument("--mixed-room-share", type=float, dest="mixed_room_share",
+                    help=f"share of room scenes in mixed (default {d.mixed_room_share})")
+    ap.add_argument("--min-visible", type=float, dest="min_visible",
+                    help=f"visible fraction below which an object is no candidate "
+                         f"(default {d.min_visible})")
+    ap.add_argument("--settle-max-steps", type=int, dest="settle_max_steps",
+                    help=f"cap on physics steps while settling (default {d.settle_max_steps})")
+    ap.add_argument("--shadows", action="store_true", help="render shadows (+70%% render time)")
+    ap.add_argument("--shard", type=_shard_arg, help="make only shard K of N (0 <= K < N)")
+    ap.add_argument("--previews", action="store_true",
+                    help="also write previews/<scene>.png with boxes and labels drawn")
+    ap.add_argument("--name", help="dataset name in the manifest (default: folder name)")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    return ap
+
+
+def cmd_generate(argv: list[str]) -> int:
+    from .generate import generate
+
+    args = vars(generate_parser().parse_args(argv))
+    quiet = args.pop("quiet", False)
+    values = load_file(args.pop("config")) if "config" in args else {}
+    values.update(args)
+    cfg, opts = build(values)
+    summary = generate(cfg, opts, progress=not quiet)
+    print(f"scenegen: {summary}")
+    return 0
+
+
+def cmd_inspect(argv: list[str]) -> int:
+    from .dataset import Dataset
+    from .inspection import render_text, summarise
+
+    ap = argparse.ArgumentParser(prog="scenegen inspect", allow_abbrev=False,
+                                 description="Counts per category, colour and source.")
+    ap.add_argument("dataset")
+    ap.add_argument("--json", action="store_true", help="print JSON instead of text")
+    args = ap.parse_args(argv)
+    summary = summarise(Dataset(args.dataset))
+    print(json.dumps(summary, indent=2) if args.json else render_text(summary))
+    return 0
+
+
+def cmd_validate(argv: list[str]) -> int:
+    from .dataset import validate_dataset
+
+    ap = argparse.ArgumentParser(prog="scenegen validate", allow_abbrev=False,
+                                 description="Check a dataset folder against the contract.")
+    ap.add_argument("dataset")
+    ap.add_argument("--no-images", action="store_true", help="skip the image checks")
+    args = ap.parse_args(argv)
+    errors = validate_dataset(args.dataset, check_images=not args.no_images)
+    for e in errors:
+        print(e, file=sys.stderr)
+    if errors:
+        print(f"scenegen validate: {len(errors)} problem(s) in {args.dataset}", file=sys.stderr)
+        return 1
+    print(f"scenegen validate: {args.dataset} follows the dataset contract")
+    return 0
+
+
+def cmd_merge(argv: list[str]) -> int:
+    from .merge import merge
+
+    ap = argparse.ArgumentParser(prog="scenegen merge", allow_abbrev=False,
+                                 description="Join the shard folders of one dataset.")
+    ap.add_argument("out", help="new folder for the merged dataset")
+    ap.add_argument("shards", nargs="+", help="folders made with --shard K/N")
+    ap.add_argument("--name")
+    args = ap.parse_args(argv)
+    ds = merge(args.out, args.shards, args.name)
+    print(f"scenegen merge: {ds.manifest['counts']['scenes']} scenes in {args.out}")
+    return 0
+
+
+def cmd_export_coco(argv: list[str]) -> int:
+    from .coco import export_coco
+
+    ap = argparse.ArgumentParser(prog="scenegen export-coco", allow_abbrev=False,
+                                 description="Write COCO instances JSON (ids from 1).")
+    ap.add_argument("dataset")
+    ap.add_argument("--out", help="output JSON (default DATASET/coco_<split|all>.json)")
+    ap.add_argument("--split", choices=SPLITS)
+    args = ap.parse_args(argv)
+    path = export_coco(args.dataset, args.out, args.split)
+    print(f"scenegen export-coco: wrote {path}")
+    return 0
+
+
+COMMANDS = {"generate": cmd_generate, "inspect": cmd_inspect, "validate": cmd_validate,
+            "merge": cmd_merge, "export-coco": cmd_export_coco}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    from .generate import SceneFailed
+
+    command = "generate"
+    if argv and argv[0] in COMMANDS:
+        command = argv.pop(0)
+    elif argv and not argv[0].startswith("-"):
+        near = difflib.get_close_matches(argv[0], COMMANDS, n=1)
+        hint = f" (did you mean '{near[0]}'?)" if near else ""
+        print(f"scenegen: error: unknown command '{argv[0]}'{hint}; commands: "
+              f"{', '.join(COMMANDS)}", file=sys.stderr)
+        return 2
+    try:
+        return COMMANDS[command](argv)
+    except (ConfigError, DatasetError) as e:
+        print(f"scenegen: error: {e}", file=sys.stderr)
+        return 2
+    except SceneFailed as e:
+        print(f"scenegen: error: {e}; finished scenes are kept", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("scenegen: interrupted; finished scenes are kept, run the same command again to "
+              "resume", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

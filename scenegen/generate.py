@@ -1,0 +1,226 @@
+"""Run the generator over a folder: parallel workers, resume, shards, crash-safe writes.
+
+Write order per scene: image and mask (each atomically), then one line appended to
+``scenes.jsonl``.  A kill at any moment therefore loses at most the scenes in flight; on the next
+run a torn last line is cut, records whose image is missing are dropped, and only the missing
+scenes are made.  When the run ends, ``scenes.jsonl`` is rewritten atomically in index order, so
+the same config gives byte-identical output whatever the worker count, order or interruptions.
+"""
+from __future__ import annotations
+
+import io
+import multiprocessing as mp
+import os
+import sys
+import time
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+from tqdm import tqdm
+
+from . import __version__, catalogue, dataset
+from .config import ConfigError, GenConfig, RunOptions, from_manifest
+from .dataset import Dataset, DatasetError, JsonlAppender, atomic_write_bytes
+from .scene import build_scene, scene_id
+
+
+class SceneFailed(RuntimeError):
+    """A scene raised inside a worker; carries which scene, so it can be reproduced alone."""
+
+
+@dataclass
+class Summary:
+    out: Path
+    scenes: int
+    made: int
+    seconds: float
+    splits: dict
+    objects: int
+
+    def __str__(self) -> str:
+        rate = self.made / self.seconds if self.seconds > 0 else float("nan")
+        split = " / ".join(f"{v} {k}" for k, v in self.splits.items())
+        return (f"{self.scenes} scenes ({split}), {self.objects} candidate objects in {self.out}/; "
+                f"made {self.made} in {self.seconds:.1f} s ({rate:.2f} scenes/s)")
+
+
+def png_bytes(array: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    Image.fromarray(array).save(buf, format="PNG", compress_level=3)
+    return buf.getvalue()
+
+
+# --------------------------------------------------------------------------- worker side
+
+_STATE: dict = {}
+
+
+def _init_worker(cfg: GenConfig, out: str, previews: bool) -> None:
+    from .sim import Sim
+    _STATE.update(cfg=cfg, out=Path(out), previews=previews, sim=Sim())
+
+
+def make_scene(index: int) -> dict:
+    """Build, render and write one scene's files; return its record (not yet appended)."""
+    cfg, out = _STATE["cfg"], _STATE["out"]
+    try:
+        record, rgb, mask = build_scene(_STATE["sim"], cfg, index)
+        atomic_write_bytes(out / record["image"], png_bytes(rgb))
+        atomic_write_bytes(out / record["mask"], png_bytes(mask))
+        if _STATE["previews"]:
+            from .preview import write_preview
+            write_preview(out, record)
+    except Exception as e:
+        from .scene import scene_seed
+        raise SceneFailed(f"scene {scene_id(index)} (index {index}, seed "
+                          f"{scene_seed(cfg.seed, index)}) failed: {type(e).__name__}: {e}") from e
+    return record
+
+
+# --------------------------------------------------------------------------- folder state
+
+def _existing(out: Path, cfg: GenConfig, shard) -> dict[int, dict]:
+    """Complete scenes already in ``out`` (after repairing a torn tail); checks compatibility."""
+    manifest_path = out / dataset.MANIFEST
+    scenes_path = out / dataset.SCENES
+    if not manifest_path.exists():
+        stray = [p.name for p in out.iterdir() if not p.name.startswith(".")] if out.exists() else []
+        if stray:
+            raise ConfigError(f"{out} is not empty and holds no {dataset.MANIFEST} (found "
+                              f"{', '.join(sorted(stray)[:5])}); choose an empty or new --out")
+        return {}
+    manifest = dataset.read_manifest(out)
+    old = from_manifest(manifest["config"])
+    diffs = [k for k, v in old.to_dict().items() if k != "scenes" and v != cfg.to_dict()[k]]
+    if diffs:
+        k = diffs[0]
+        raise ConfigError(f"{out} was generated with {k}={old.to_dict()[k]!r}, this run asks "
+                          f"for {k}={cfg.to_dict()[k]!r}; resume with the same settings or use "
+                          f"another --out")
+    old_shard = tuple(manifest["shard"]) if manifest.get("shard") else None
+    if old_shard != shard:
+        raise ConfigError(f"{out} holds shard {_shard_text(old_shard)}, this run asks for "
+                          f"{_shard_text(shard)}")
+    if not scenes_path.exists():
+        return {}
+    if dataset.repair_torn_tail(scenes_path):
+        print(f"scenegen: cut an incomplete last line from {scenes_path} (a run was killed "
+              f"while writing it); that scene is made again", file=sys.stderr)
+    records = dataset.read_jsonl(scenes_path, "scene")
+    kept = {r["index"]: r for r in records
+            if (out / r["image"]).exists() and (out / r["mask"]).exists()}
+    too_many = [i for i in kept if i >= cfg.scenes]
+    if too_many:
+        raise ConfigError(f"{out} already holds scene index {max(too_many)}, more than the "
+                          f"{cfg.scenes} scenes asked for; ask for at least {max(too_many) + 1}")
+    if len(kept) != len(records):
+        Dataset(out).write_scenes(sorted(kept.values(), key=lambda r: r["index"]))
+    return kept
+
+
+def _shard_text(shard) -> str:
+    return "none" if shard is None else f"{shard[0]}/{shard[1]}"
+
+
+def build_manifest(cfg: GenConfig, name: str, records: list[dict], complete: bool,
+                   shard=None, created: str | None = None) -> dict:
+    splits = {s: 0 for s in dataset.SPLITS}
+    layouts: dict[str, int] = {}
+    for r in records:
+        splits[r["split"]] += 1
+        layouts[r["layout"]] = layouts.get(r["layout"], 0) + 1
+    return {
+        "format_version": dataset.FORMAT_VERSION,
+        "name": name,
+        "created": created or datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "generator": {"name": "scenegen", "version": __version__},
+        "config": cfg.to_dict(),
+        "base_seed": cfg.seed,
+        "shard": list(shard) if shard else None,
+        "complete": complete,
+        "counts": {"scenes": len(records),
+                   "objects": sum(len(r["objects"]) for r in records),
+                   "occluded": sum(len(r["occluded"]) for r in records),
+                   "layouts": dict(sorted(layouts.items()))},
+        "vocabularies": {"categories": list(catalogue.CATEGORIES),
+                         "category_ids": dict(catalogue.CATEGORY_IDS),
+                         "colors": list(catalogue.PALETTE), "sizes": list(catalogue.SIZES),
+                         "sources": sorted({s["name"] for r in records for s in r["sources"]})},
+        "splits": splits,
+    }
+
+
+# --------------------------------------------------------------------------- the run
+
+def generate(cfg: GenConfig, opts: RunOptions, progress: bool = True) -> Summary:
+    out = Path(opts.out)
+    start = time.perf_counter()
+    existing = _existing(out, cfg, opts.shard)
+    (out / "images").mkdir(parents=True, exist_ok=True)
+    (out / "masks").mkdir(exist_ok=True)
+    name = opts.name or out.resolve().name
+    shard = opts.shard
+    wanted = [i for i in range(cfg.scenes) if shard is None or i % shard[1] == shard[0]]
+    todo = [i for i in wanted if i not in existing]
+    ds = Dataset(out)
+    created = None
+    if (out / dataset.MANIFEST).exists():
+        created = ds.manifest["created"]
+    ds.write_manifest(build_manifest(cfg, name, list(existing.values()), False, shard, created))
+    workers = opts.workers or os.cpu_count() or 1
+    workers = max(1, min(workers, len(todo))) if todo else 1
+    made = 0
+    with JsonlAppender(out / dataset.SCENES, "scene") as log, \
+            tqdm(total=len(wanted), initial=len(wanted) - len(todo), unit="scene",
+                 desc="scenegen", disable=not progress, dynamic_ncols=True) as bar:
+        for record in _records(todo, cfg, out, workers, opts.previews):
+            log.append(record)
+            made += 1
+            bar.update()
+    records = sorted(dataset.read_jsonl(out / dataset.SCENES, "scene"), key=lambda r: r["index"])
+    ds.write_scenes(records)
+    if opts.previews:
+        from .preview import write_preview
+        for r in records:
+            if not (out / "previews" / f"{r['scene_id']}.png").exists():
+                write_preview(out, r)
+    complete = len(records) == len(wanted)
+    ds.write_manifest(build_manifest(cfg, name, records, complete, shard, created))
+    return Summary(out, len(records), made, time.perf_counter() - start,
+                   {s: sum(r["split"] == s for r in records) for s in dataset.SPLITS},
+                   sum(len(r["objects"]) for r in records))
+
+
+def _records(todo: list[int], cfg: GenConfig, out: Path, workers: int, previews: bool):
+    if not todo:
+        return
+    if workers == 1:  # in-process: no pickling, and a debugger sees the scene code
+        _init_worker(cfg, str(out), previews)
+        try:
+            for i in todo:
+                yield make_scene(i)
+        finally:
+            _STATE.pop("sim").close()
+        return
+    ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+    pool = ctx.Pool(workers, initializer=_init_worker, initargs=(cfg, str(out), previews))
+    try:
+        yield from pool.imap_unordered(make_scene, todo, chunksize=1)
+        pool.close()
+    except BaseException:
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
+
+
+def load_dataset_or_fail(path: str | os.PathLike) -> Dataset:
+    ds = Dataset(path)
+    ds.manifest  # raises DatasetError with the file named
+    return ds
+
+
+__all__ = ["generate", "build_manifest", "Summary", "SceneFailed", "DatasetError"]
