@@ -491,18 +491,9 @@ def validate_dataset(root: str | os.PathLike, check_images: bool = True,
         splits[sc["split"]] += 1
         objects[sid] = {o["object_id"] for o in sc["objects"]}
         if check_images:
-            img = root / sc["image"]
-            if not img.exists():
-                err(DatasetError(SCENES, f"image {sc['image']} is missing", n, "image"))
-            else:
-                try:
-                    size = png_size(img)
-                except DatasetError as e:
-                    err(e)
-                else:
-                    if size != (sc["width"], sc["height"]):
-                        err(DatasetError(SCENES, f"{sc['image']} is {size[0]}x{size[1]}, the "
-                                         f"record says {sc['width']}x{sc['height']}", n, "width"))
+            for key in ("image", "mask"):
+                if key in sc:
+                    _check_png(root, sc, key, n, err)
     count = manifest["counts"]["scenes"]
     if count != len(scenes):
         err(DatasetError(MANIFEST, f"says {count} scenes, {SCENES} has {len(scenes)}",
@@ -513,6 +504,21 @@ def validate_dataset(root: str | os.PathLike, check_images: bool = True,
                              f"{splits.get(split)}", field=f"splits.{split}"))
     _check_refs(root, objects, err)
     return errors
+
+
+def _check_png(root: Path, sc: dict, key: str, n: int, err) -> None:
+    img = root / sc[key]
+    if not img.exists():
+        err(DatasetError(SCENES, f"{key} {sc[key]} is missing", n, key))
+        return
+    try:
+        size = png_size(img)
+    except DatasetError as e:
+        err(e)
+        return
+    if size != (sc["width"], sc["height"]):
+        err(DatasetError(SCENES, f"{sc[key]} is {size[0]}x{size[1]}, the record says "
+                         f"{sc['width']}x{sc['height']}", n, key))
 
 
 def _check_refs(root: Path, objects: dict[str, set[str]], err) -> None:
