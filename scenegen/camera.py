@@ -1,6 +1,7 @@
 """Camera specs as data, and the pure projection math that matches PyBullet's OpenGL matrices."""
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass
 
@@ -18,8 +19,8 @@ class CameraSpec:
     near: float = 0.05
     far: float = 8.0  # also keeps far-away helper bodies out of every render
 
-    def view(self) -> np.ndarray:
-        """World -> camera (4, 4), OpenGL lookAt."""
+    @functools.cached_property
+    def _view(self) -> np.ndarray:
         eye, target, up = (np.asarray(v, dtype=np.float64) for v in (self.eye, self.target, self.up))
         f = target - eye
         f /= np.linalg.norm(f)
@@ -31,8 +32,16 @@ class CameraSpec:
         m[:3, 3] = -m[:3, :3] @ eye
         return m
 
+    def view(self) -> np.ndarray:
+        """World -> camera (4, 4), OpenGL lookAt (computed once per camera)."""
+        return self._view
+
     def projection(self) -> np.ndarray:
-        """Camera -> clip (4, 4), OpenGL perspective."""
+        """Camera -> clip (4, 4), OpenGL perspective (computed once per camera)."""
+        return self._projection
+
+    @functools.cached_property
+    def _projection(self) -> np.ndarray:
         f = 1.0 / math.tan(math.radians(self.fov) / 2)
         n, fa = self.near, self.far
         m = np.zeros((4, 4))
@@ -59,7 +68,7 @@ def project(points: np.ndarray, camera: CameraSpec) -> tuple[np.ndarray, np.ndar
     """World points (N, 3) -> pixel coordinates (N, 2) and camera depth (N,), origin top-left."""
     homo = np.c_[points, np.ones(len(points))]  # (N, 4)
     cam = homo @ camera.view().T  # (N, 4) camera frame
-    clip = cam @ camera.projection().T  # (N, 4)
+    clip = cam @ camera.projection().T  # (N, 4) clip space
     ndc = clip[:, :3] / clip[:, 3:4]  # (N, 3)
     px = (ndc[:, 0] + 1.0) / 2.0 * camera.width
     py = (1.0 - ndc[:, 1]) / 2.0 * camera.height

@@ -49,7 +49,8 @@ class Summary:
 
 def png_bytes(array: np.ndarray) -> bytes:
     buf = io.BytesIO()
-    Image.fromarray(array).save(buf, format="PNG", compress_level=3)
+    # Level 1: a third of level 6's encoding time; flat synthetic renders still compress well.
+    Image.fromarray(array).save(buf, format="PNG", compress_level=1)
     return buf.getvalue()
 
 

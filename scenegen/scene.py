@@ -121,8 +121,9 @@ def build_scene(sim: Sim, cfg: GenConfig, index: int):
     objects, occluded = [], []
     for oid, uid, spec, pos, orn, (src, surf) in kept:
         world_pts = spec.points @ _rot(orn).T + np.asarray(pos)
-        bbox, pixels = labels.bbox_from_mask(ids == uid)
-        mask[ids == uid] = int(oid[1:]) + 1
+        own = ids == uid  # (H, W) this object's visible pixels
+        bbox, pixels = labels.bbox_from_mask(own)
+        mask[own] = int(oid[1:]) + 1
         vf = labels.visible_fraction(world_pts, ids, uid, stage.camera) if pixels else 0.0
         rec = {"object_id": oid, "category": spec.category, "color": spec.color,
                "size": spec.size, "asset": spec.asset, "source_id": src.source_id,
