@@ -167,3 +167,26 @@ def test_validate_cli_fails_with_a_precise_message(cli, tmp_path, small_dataset)
     r = cli("validate", bad)
     assert r.code == 1
     assert "scenes.jsonl:2: field 'objects[0].bbox': x + w" in r.err
+
+
+def test_a_scene_that_crashes_names_itself_and_keeps_the_rest(cli, tmp_path, monkeypatch):
+    from scenegen import scene as scene_mod
+    real = scene_mod.build_scene
+
+    def flaky(sim, cfg, index):
+        if index == 3:
+            raise FloatingPointError("simulated physics blow-up")
+        return real(sim, cfg, index)
+
+    import scenegen.generate as gen
+    monkeypatch.setattr(gen, "build_scene", flaky)
+    out = tmp_path / "d"
+    r = cli("--scenes", 6, "--out", out, "--workers", 1, *SMALL)
+    assert r.code == 1
+    assert "scene s000003 (index 3, seed" in r.err and "simulated physics blow-up" in r.err
+    kept = [s["scene_id"] for s in Dataset(out).scenes()] if (out / "scenes.jsonl").exists() else []
+    assert kept == ["s000000", "s000001", "s000002"]
+    monkeypatch.setattr(gen, "build_scene", real)
+    r = cli("--scenes", 6, "--out", out, "--workers", 1, *SMALL)
+    assert r.code == 0 and "made 3" in r.out
+    assert validate_dataset(out) == []
