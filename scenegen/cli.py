@@ -1,6 +1,7 @@
 """``scenegen`` command line.  Thin: parse, then call the library.
 
     scenegen [--scenes N --layout boxes|room|mixed --out DIR --seed S --workers W ...]
+    scenegen instruct DIR [--per-target K --seed S --ambiguous-rate R ...]
     scenegen inspect DIR [--json]
     scenegen validate DIR
     scenegen merge OUT SHARD_DIR...
@@ -17,7 +18,7 @@ from . import __version__
 from .config import ConfigError, GenConfig, build, load_file, parse_range, parse_shard
 from .dataset import SPLITS, DatasetError
 
-SUBCOMMANDS = ("generate", "inspect", "validate", "merge", "export-coco")
+SUBCOMMANDS = ("generate", "instruct", "inspect", "validate", "merge", "export-coco")
 
 
 def _range_arg(name):
@@ -70,6 +71,8 @@ def generate_parser() -> argparse.ArgumentParser:
     ap.add_argument("--previews", action="store_true",
                     help="also write previews/<scene>.png with boxes and labels drawn")
     ap.add_argument("--name", help="dataset name in the manifest (default: folder name)")
+    ap.add_argument("--instructions", type=int, metavar="K",
+                    help="also write K templated instructions per target (scenegen instruct)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     return ap
 
@@ -79,11 +82,58 @@ def cmd_generate(argv: list[str]) -> int:
 
     args = vars(generate_parser().parse_args(argv))
     quiet = args.pop("quiet", False)
+    per_target = args.pop("instructions", None)
     values = load_file(args.pop("config")) if "config" in args else {}
     values.update(args)
     cfg, opts = build(values)
+    instruct_cfg = _instruct_config(per_target=per_target) if per_target is not None else None
     summary = generate(cfg, opts, progress=not quiet)
     print(f"scenegen: {summary}")
+    if instruct_cfg is not None:
+        from .language import instruct_dataset
+        result = instruct_dataset(opts.out, instruct_cfg, progress=not quiet)
+        print(f"scenegen: {_instruct_line(result)}")
+    return 0
+
+
+def _instruct_config(**kw):
+    from .language import InstructConfig
+    try:
+        return InstructConfig(**kw)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+
+
+def _instruct_line(result: dict) -> str:
+    share = result["unique"] / max(1, result["templated"])
+    return (f"{result['templated']} templated instructions ({share:.0%} unique), "
+            f"{result['kept']} human or imported kept")
+
+
+def cmd_instruct(argv: list[str]) -> int:
+    from .language import InstructConfig, instruct_dataset
+
+    d = InstructConfig()
+    ap = argparse.ArgumentParser(prog="scenegen instruct", allow_abbrev=False,
+                                 description="Write templated instructions for every target.")
+    ap.add_argument("dataset")
+    ap.add_argument("--per-target", type=int, default=d.per_target, dest="per_target",
+                    help=f"instructions per target object (default {d.per_target})")
+    ap.add_argument("--seed", type=int, default=d.seed, help="instruction seed (default 0); "
+                    "combined with the dataset's own seed")
+    for name, help_ in (("ambiguous_rate", "share deliberately under-specified"),
+                        ("over_rate", "share over-specified"),
+                        ("destination_rate", "share with a destination clause"),
+                        ("negation_rate", "chance a colour contrast is said as a negation"),
+                        ("typo_rate", "share with one typo"),
+                        ("casual_rate", "share with casual openers")):
+        ap.add_argument("--" + name.replace("_", "-"), type=float, default=getattr(d, name),
+                        dest=name, help=f"{help_} (default {getattr(d, name)})")
+    ap.add_argument("--quiet", action="store_true")
+    args = vars(ap.parse_args(argv))
+    root, quiet = args.pop("dataset"), args.pop("quiet")
+    result = instruct_dataset(root, _instruct_config(**args), progress=not quiet)
+    print(f"scenegen instruct: {_instruct_line(result)} in {root}")
     return 0
 
 
@@ -147,7 +197,7 @@ def cmd_export_coco(argv: list[str]) -> int:
     return 0
 
 
-COMMANDS = {"generate": cmd_generate, "inspect": cmd_inspect, "validate": cmd_validate,
+COMMANDS = {"generate": cmd_generate, "instruct": cmd_instruct, "inspect": cmd_inspect, "validate": cmd_validate,
             "merge": cmd_merge, "export-coco": cmd_export_coco}
 
 

@@ -7,6 +7,8 @@ from .dataset import Dataset
 
 
 def summarise(ds: Dataset) -> dict:
+    from .language.stats import corpus_stats
+
     scenes = ds.scenes()
     objs = [o for s in scenes for o in s["objects"]]
     names = {(s["scene_id"], src["source_id"]): src["name"] for s in scenes for src in s["sources"]}
@@ -25,6 +27,7 @@ def summarise(ds: Dataset) -> dict:
         "sources": dict(Counter(names[(s["scene_id"], o["source_id"])]
                                 for s in scenes for o in s["objects"]).most_common()),
         "visible_fraction": _stats([o["visible_fraction"] for o in objs]),
+        "instructions": corpus_stats(ds.instructions()),
     }
 
 
@@ -53,6 +56,16 @@ def render_text(summary: dict) -> str:
             lines.append(f"  {k:<{width}}  {v:>6}  {bar}")
     lines.append("")
     lines.append("candidates per image: " + _inline(summary["candidates_histogram"]))
+    ins = summary["instructions"]
+    if ins["instructions"]:
+        lines += ["", f"instructions {ins['instructions']}   origins {_inline(ins['origins'])}",
+                  f"  mean length {ins['mean_words']} words   vocabulary {ins['vocabulary']}   "
+                  f"distinct-1 {ins['distinct_1']}  distinct-2 {ins['distinct_2']}  "
+                  f"distinct-3 {ins['distinct_3']}",
+                  f"  unique (resolve to their target alone) {ins['unique_share']:.1%}   "
+                  f"distinct texts {ins['distinct_texts']:.1%}", "  tags (share of instructions):"]
+        for tag, share in ins["tags"].items():
+            lines.append(f"    {tag:<17} {share:6.1%}  {'#' * max(1, round(40 * share))}")
     return "\n".join(lines)
 
 

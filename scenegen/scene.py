@@ -156,7 +156,9 @@ def _source_record(src, stage: Stage) -> dict:
         if box is not None:
             boxes.append(box)
         surfaces.append({"surface_id": s.surface_id, "name": s.name, "bbox": box,
-                         "height": round(s.z, 4), "clearance": round(s.clearance, 4)})
+                         "height": round(s.z, 4), "clearance": round(s.clearance, 4),
+                         "center": [round(float(c), 5) for c in s.center],
+                         "half": [round(float(h), 5) for h in s.half]})
     if not boxes:
         raise RuntimeError(f"layout bug: source {src.source_id} is outside the camera's view")
     return {"source_id": src.source_id, "name": src.name, "kind": src.kind,
