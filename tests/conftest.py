@@ -58,3 +58,77 @@ def full_size_dataset(tmp_path_factory) -> Path:
                  "--workers", "2", "--quiet", "--previews"])
     assert code == 0
     return out
+
+
+# --------------------------------------------------------------------------- annotate fixtures
+
+@pytest.fixture(scope="session")
+def ann_dataset(tmp_path_factory) -> Path:
+    """Six boxes scenes with 2 templated instructions per target (read-only for the app)."""
+    out = tmp_path_factory.mktemp("ann") / "ds"
+    assert main(["--scenes", "6", "--seed", "2", "--out", str(out), "--width", "320",
+                 "--height", "240", "--box-objects", "5-8", "--instructions", "2", "--quiet",
+                 "--workers", "1"]) == 0
+    return out
+
+
+@pytest.fixture
+def app(ann_dataset, tmp_path):
+    from annotate import create_app
+    return create_app({"DATASET": str(ann_dataset), "DATABASE": str(tmp_path / "test.sqlite3"),
+                       "TESTING": True, "WTF_CSRF_ENABLED": False, "SECRET_KEY": "test",
+                       "K_PER_TARGET": 2, "ANNOTATOR_QUOTA": 5})
+
+
+@pytest.fixture
+def client(app):
+    return app.test_client()
+
+
+class Actions:
+    """Short steps that tests combine: invites, log-ins, tasks, studies."""
+
+    def __init__(self, app):
+        self.app = app
+
+    def db(self):
+        from annotate.db import connect
+        return connect(self.app.config["DATABASE"])
+
+    def invite(self, kind: str, uses: int = 1) -> str:
+        from annotate.auth import create_invite
+        return create_invite(self.db(), kind, uses)
+
+    def join(self, kind: str):
+        c = self.app.test_client()
+        code = self.invite(kind)
+        r = c.post(f"/join/{code}")
+        assert r.status_code == 302, r.data
+        return c
+
+    def admin(self):
+        from annotate.auth import create_admin
+        try:
+            create_admin(self.db(), "admin", "correct horse")
+        except Exception:
+            pass
+        c = self.app.test_client()
+        r = c.post("/login", data={"username": "admin", "password": "correct horse"})
+        assert r.status_code == 302
+        return c
+
+    def study(self, trials: int = 4, practice: int = 1, catch: int = 1, split: str = "train"):
+        from annotate.study import create_study
+        return create_study(self.db(), self.app.extensions["fetchlab_dataset"], f"s{trials}",
+                            split, "any", trials, practice, catch, 0)
+
+    def subject(self, **kw):
+        self.study(**kw) if not self.db().execute("SELECT 1 FROM studies").fetchone() else None
+        c = self.join("subject")
+        assert c.post("/study/", data={"consent": "yes"}).status_code == 302
+        return c
+
+
+@pytest.fixture
+def actions(app):
+    return Actions(app)

@@ -1,0 +1,125 @@
+"""``annotate`` command line: serve a dataset with waitress, export, admin and study set-up.
+
+    annotate serve DATASET [--db PATH --host 127.0.0.1 --port 8000 --threads 8]
+    annotate export DATASET [--db PATH]
+    annotate create-admin DATASET --username NAME [--db PATH]   (password on stdin or prompted)
+    annotate invite DATASET --kind annotator|subject [--uses N --label L]
+    annotate study DATASET [--split val --origin any --trials 200 --practice 5 --catch 10 --seed 0]
+"""
+from __future__ import annotations
+
+import argparse
+import getpass
+import sys
+
+from scenegen.dataset import DatasetError
+
+
+def _app(args):
+    from . import create_app
+    return create_app({"DATASET": args.dataset, "DATABASE": args.db})
+
+
+def _with_db(app, fn):
+    from .db import connect
+    conn = connect(app.config["DATABASE"])
+    try:
+        return fn(conn)
+    finally:
+        conn.close()
+
+
+def cmd_serve(args) -> int:
+    import waitress
+    app = _app(args)
+    print(f"annotate: serving {args.dataset} on http://{args.host}:{args.port}/ "
+          f"(database {app.config['DATABASE']})", flush=True)
+    waitress.serve(app, host=args.host, port=args.port, threads=args.threads,
+                   ident="fetchlab-annotate")
+    return 0
+
+
+def cmd_export(args) -> int:
+    from .export import export_to_dataset
+    app = _app(args)
+    view = app.extensions["fetchlab_dataset"]
+    r = _with_db(app, lambda db: export_to_dataset(db, view, app.config))
+    print(f"annotate export: {r['instructions']} instructions and {r['trials']} trials written to "
+          f"{args.dataset} (kept {r['kept_instructions']} instructions and {r['kept_trials']} "
+          f"trials from elsewhere)")
+    return 0
+
+
+def cmd_create_admin(args) -> int:
+    from .auth import create_admin
+    app = _app(args)
+    password = sys.stdin.readline().rstrip("\n") if not sys.stdin.isatty() else \
+        getpass.getpass("password for %s: " % args.username)
+    _with_db(app, lambda db: create_admin(db, args.username, password))
+    print(f"annotate: admin {args.username!r} can log in at /login")
+    return 0
+
+
+def cmd_invite(args) -> int:
+    from .auth import create_invite
+    app = _app(args)
+    code = _with_db(app, lambda db: create_invite(db, args.kind, args.uses, args.label))
+    print(f"/join/{code}")
+    return 0
+
+
+def cmd_study(args) -> int:
+    from .study import create_study
+    app = _app(args)
+    view = app.extensions["fetchlab_dataset"]
+    sid = _with_db(app, lambda db: create_study(db, view, args.name, args.split, args.origin,
+                                                args.trials, args.practice, args.catch, args.seed))
+    print(f"annotate: study {sid} ({args.name}) is open: {args.trials} trials from {args.split}")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="annotate", allow_abbrev=False,
+                                 description="The fetchlab annotation and trials app.")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    def add(name, fn, help_):
+        p = sub.add_parser(name, help=help_, allow_abbrev=False)
+        p.add_argument("dataset", help="dataset folder")
+        p.add_argument("--db", help="SQLite file (default DATASET/annotate.sqlite3)")
+        p.set_defaults(fn=fn)
+        return p
+
+    p = add("serve", cmd_serve, "serve the app with waitress")
+    p.add_argument("--host", default="127.0.0.1")
+    p.add_argument("--port", type=int, default=8000)
+    p.add_argument("--threads", type=int, default=8)
+    add("export", cmd_export, "write instructions.jsonl and trials.jsonl into the dataset")
+    p = add("create-admin", cmd_create_admin, "create an admin or reset its password")
+    p.add_argument("--username", required=True)
+    p = add("invite", cmd_invite, "create an invite link")
+    p.add_argument("--kind", required=True, choices=["annotator", "subject"])
+    p.add_argument("--uses", type=int, default=1)
+    p.add_argument("--label", default="")
+    p = add("study", cmd_study, "open a human-performance study")
+    p.add_argument("--name", default="study")
+    p.add_argument("--split", default="val", choices=["train", "val", "test"])
+    p.add_argument("--origin", default="any", choices=["template", "human", "imported", "any"])
+    p.add_argument("--trials", type=int, default=200)
+    p.add_argument("--practice", type=int, default=5)
+    p.add_argument("--catch", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.fn(args)
+    except (DatasetError, ValueError) as e:
+        print(f"annotate: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

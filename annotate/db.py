@@ -1,0 +1,69 @@
+"""SQLite access: one connection per request, WAL, a busy timeout, BEGIN IMMEDIATE for writes
+that must not race (assignments, answers)."""
+from __future__ import annotations
+
+import contextlib
+import sqlite3
+from datetime import datetime, timedelta, timezone
+from importlib import resources
+
+from flask import current_app, g
+
+BUSY_TIMEOUT_MS = 10_000
+
+
+def now() -> datetime:
+    return datetime.now(timezone.utc)
+
+
+def iso(t: datetime) -> str:
+    return t.strftime("%Y-%m-%dT%H:%M:%S.%fZ")
+
+
+def iso_now(offset_s: float = 0.0) -> str:
+    return iso(now() + timedelta(seconds=offset_s))
+
+
+def connect(path: str) -> sqlite3.Connection:
+    # isolation_level=None: we issue BEGIN ourselves, so "BEGIN IMMEDIATE" means what it says.
+    conn = sqlite3.connect(path, timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None,
+                           check_same_thread=False)
+    conn.row_factory = sqlite3.Row
+    conn.execute(f"PRAGMA busy_timeout = {BUSY_TIMEOUT_MS}")
+    conn.execute("PRAGMA journal_mode = WAL")
+    conn.execute("PRAGMA synchronous = FULL")  # an acknowledged answer survives a power cut
+    conn.execute("PRAGMA foreign_keys = ON")
+    return conn
+
+
+def get_db() -> sqlite3.Connection:
+    if "db" not in g:
+        g.db = connect(current_app.config["DATABASE"])
+    return g.db
+
+
+def close_db(_exc=None) -> None:
+    db = g.pop("db", None)
+    if db is not None:
+        db.close()
+
+
+@contextlib.contextmanager
+def immediate(db: sqlite3.Connection):
+    """A write transaction that takes the write lock up front (no upgrade deadlocks)."""
+    db.execute("BEGIN IMMEDIATE")
+    try:
+        yield db
+    except BaseException:
+        db.execute("ROLLBACK")
+        raise
+    else:
+        db.execute("COMMIT")
+
+
+def init_schema(conn: sqlite3.Connection) -> None:
+    conn.executescript(resources.files("annotate").joinpath("schema.sql").read_text())
+
+
+def init_app(app) -> None:
+    app.teardown_appcontext(close_db)

@@ -1,0 +1,107 @@
+-- annotate's SQLite schema.  Times are UTC ISO 8601 strings; *_ms are milliseconds.
+CREATE TABLE IF NOT EXISTS settings (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+
+CREATE TABLE IF NOT EXISTS users (
+  id INTEGER PRIMARY KEY,
+  kind TEXT NOT NULL CHECK (kind IN ('admin', 'annotator', 'subject')),
+  name TEXT NOT NULL UNIQUE,           -- admin login, or a participant code such as a03 / p07
+  password_hash TEXT,                  -- admins only
+  invite_code TEXT,
+  created_at TEXT NOT NULL
+);
+
+CREATE TABLE IF NOT EXISTS invites (
+  code TEXT PRIMARY KEY,
+  kind TEXT NOT NULL CHECK (kind IN ('annotator', 'subject')),
+  label TEXT NOT NULL DEFAULT '',
+  max_uses INTEGER NOT NULL DEFAULT 1,
+  uses INTEGER NOT NULL DEFAULT 0,
+  study_id INTEGER REFERENCES studies(id),
+  created_at TEXT NOT NULL
+);
+
+-- One row per candidate object of the dataset that annotators describe.
+CREATE TABLE IF NOT EXISTS targets (
+  id INTEGER PRIMARY KEY,
+  scene_id TEXT NOT NULL,
+  object_id TEXT NOT NULL,
+  source_id TEXT NOT NULL,
+  split TEXT NOT NULL,
+  order_key INTEGER NOT NULL,          -- seeded shuffle, so annotators spread over scenes
+  UNIQUE (scene_id, object_id)
+);
+
+CREATE TABLE IF NOT EXISTS assignments (
+  id INTEGER PRIMARY KEY,
+  target_id INTEGER NOT NULL REFERENCES targets(id),
+  user_id INTEGER NOT NULL REFERENCES users(id),
+  status TEXT NOT NULL CHECK (status IN ('reserved', 'done', 'skipped')),
+  reserved_at TEXT NOT NULL,
+  expires_at TEXT NOT NULL,
+  finished_at TEXT,
+  skip_reason TEXT,
+  skip_note TEXT,
+  UNIQUE (target_id, user_id)          -- never the same annotator twice
+);
+CREATE INDEX IF NOT EXISTS assignments_target ON assignments (target_id, status);
+
+CREATE TABLE IF NOT EXISTS instructions (
+  id INTEGER PRIMARY KEY,
+  instruction_id TEXT NOT NULL UNIQUE,
+  assignment_id INTEGER NOT NULL UNIQUE REFERENCES assignments(id),
+  target_id INTEGER NOT NULL REFERENCES targets(id),
+  user_id INTEGER NOT NULL REFERENCES users(id),
+  text TEXT NOT NULL,
+  time_spent_ms REAL NOT NULL,
+  created_at TEXT NOT NULL
+);
+
+CREATE TABLE IF NOT EXISTS studies (
+  id INTEGER PRIMARY KEY,
+  name TEXT NOT NULL UNIQUE,
+  split TEXT NOT NULL,
+  origin TEXT NOT NULL,                -- template, human, imported or any
+  n_trials INTEGER NOT NULL,
+  n_practice INTEGER NOT NULL,
+  n_catch INTEGER NOT NULL,
+  seed INTEGER NOT NULL,
+  items_json TEXT NOT NULL,            -- the sampled instruction ids, fixed for the study
+  practice_json TEXT NOT NULL,
+  catch_json TEXT NOT NULL,
+  created_at TEXT NOT NULL
+);
+
+CREATE TABLE IF NOT EXISTS sessions (
+  id TEXT PRIMARY KEY,
+  study_id INTEGER NOT NULL REFERENCES studies(id),
+  user_id INTEGER NOT NULL UNIQUE REFERENCES users(id),
+  seed INTEGER NOT NULL,               -- this subject's own order
+  consent_at TEXT,
+  finished_at TEXT,
+  created_at TEXT NOT NULL
+);
+
+CREATE TABLE IF NOT EXISTS trial_items (
+  session_id TEXT NOT NULL REFERENCES sessions(id),
+  idx INTEGER NOT NULL,
+  instruction_id TEXT NOT NULL,
+  scene_id TEXT NOT NULL,
+  target_id TEXT NOT NULL,
+  practice INTEGER NOT NULL,
+  catch INTEGER NOT NULL,
+  PRIMARY KEY (session_id, idx)
+);
+
+CREATE TABLE IF NOT EXISTS responses (
+  session_id TEXT NOT NULL,
+  idx INTEGER NOT NULL,
+  trial_id TEXT NOT NULL UNIQUE,
+  chosen_target_id TEXT,
+  correct INTEGER NOT NULL,
+  rt_ms REAL NOT NULL,
+  click_x REAL NOT NULL,
+  click_y REAL NOT NULL,
+  created_at TEXT NOT NULL,
+  PRIMARY KEY (session_id, idx),
+  FOREIGN KEY (session_id, idx) REFERENCES trial_items(session_id, idx)
+);

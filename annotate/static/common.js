@@ -1,0 +1,29 @@
+// JSON POST with the CSRF token every fetch must carry (Flask-WTF reads X-CSRFToken).
+const CSRF = document.querySelector('meta[name="csrf-token"]').content;
+async function api(path, body) {
+  const res = await fetch(path, {
+    method: body === undefined ? 'GET' : 'POST',
+    headers: {'Content-Type': 'application/json', 'X-CSRFToken': CSRF},
+    body: body === undefined ? undefined : JSON.stringify(body),
+    credentials: 'same-origin',
+  });
+  const data = await res.json().catch(() => ({error: `server answered ${res.status}`}));
+  if (!res.ok) { const e = new Error(data.error || res.statusText); e.status = res.status; throw e; }
+  return data;
+}
+function drawBoxes(img, canvas, boxes) {
+  canvas.width = img.naturalWidth; canvas.height = img.naturalHeight;
+  const ctx = canvas.getContext('2d');
+  ctx.clearRect(0, 0, canvas.width, canvas.height);
+  for (const [box, colour, width] of boxes) {
+    ctx.strokeStyle = colour; ctx.lineWidth = width;
+    ctx.strokeRect(box[0], box[1], box[2], box[3]);
+  }
+}
+// Resolves after the image has been painted: two animation frames after load (DESIGN §7).
+function paintedAfterLoad(img, url) {
+  return new Promise((resolve) => {
+    img.onload = () => requestAnimationFrame(() => requestAnimationFrame(() => resolve(performance.now())));
+    img.src = url;
+  });
+}
