@@ -11,6 +11,7 @@ async function next() {
   $('text').value = '';
   await paintedAfterLoad($('scene'), t.image_url);
   drawBoxes($('scene'), $('overlay'), [[t.source_bbox, '#00bcd4', 3], [t.target_bbox, '#ff00dd', 3]]);
+  $('scene').dataset.ready = String(t.assignment_id);
   $('task').hidden = false;
   $('text').focus();
 }

@@ -21,9 +21,12 @@ function drawBoxes(img, canvas, boxes) {
   }
 }
 // Resolves after the image has been painted: two animation frames after load (DESIGN §7).
+// The same scene may come twice in a row: then no load event fires, so wait for paint alone.
 function paintedAfterLoad(img, url) {
   return new Promise((resolve) => {
-    img.onload = () => requestAnimationFrame(() => requestAnimationFrame(() => resolve(performance.now())));
+    const painted = () => requestAnimationFrame(() => requestAnimationFrame(() => resolve(performance.now())));
+    if (img.complete && img.naturalWidth > 0 && img.src === new URL(url, location.href).href) { painted(); return; }
+    img.onload = painted;
     img.src = url;
   });
 }

@@ -11,7 +11,9 @@ async function show(s) {
   const img = $('scene');
   const ctx = $('overlay').getContext('2d'); ctx.clearRect(0, 0, $('overlay').width, $('overlay').height);
   paintedAt = null;
+  delete img.dataset.ready;
   paintedAt = await paintedAfterLoad(img, s.image_url);
+  img.dataset.ready = String(s.idx);  // tests and screen readers can tell the trial is live
   busy = false;
 }
 
