@@ -134,9 +134,8 @@ def api_submit():
         others = [r["text"] for r in db.execute(
             "SELECT text FROM instructions WHERE target_id = ?", (row["target_id"],))]
         view = dataset_view()
-        others += [r["text"] for r in view.instructions.values()
-                   if r["scene_id"] == row["scene_id"] and r["target_id"] == row["object_id"]
-                   and r["origin"] != "template"]
+        others += [r["text"] for r in view.by_target.get((row["scene_id"], row["object_id"]), [])
+                   if r["origin"] != "template"]
         problem, clean_text = check(text, others, cfg["MIN_CHARS"], cfg["MAX_CHARS"],
                                     cfg["NEAR_DUPLICATE"])
         if problem:

@@ -34,7 +34,10 @@ def cmd_serve(args) -> int:
     app = _app(args)
     print(f"annotate: serving {args.dataset} on http://{args.host}:{args.port}/ "
           f"(database {app.config['DATABASE']})", flush=True)
+    # waitress accepts 100 connections by default; a lab's worth of open browser tabs (each
+    # keeping a connection alive) would then wait in the kernel backlog with no reply.
     waitress.serve(app, host=args.host, port=args.port, threads=args.threads,
+                   connection_limit=args.connection_limit, channel_timeout=60,
                    ident="fetchlab-annotate")
     return 0
 
@@ -94,6 +97,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--host", default="127.0.0.1")
     p.add_argument("--port", type=int, default=8000)
     p.add_argument("--threads", type=int, default=8)
+    p.add_argument("--connection-limit", type=int, default=1000, dest="connection_limit")
     add("export", cmd_export, "write instructions.jsonl and trials.jsonl into the dataset")
     p = add("create-admin", cmd_create_admin, "create an admin or reset its password")
     p.add_argument("--username", required=True)

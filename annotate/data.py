@@ -16,6 +16,7 @@ class DatasetView:
     objects: dict[tuple[str, str], dict]
     sources: dict[tuple[str, str], dict]
     instructions: dict[str, dict]
+    by_target: dict[tuple[str, str], list[dict]]
 
     @classmethod
     def load(cls, root: str | Path) -> "DatasetView":
@@ -25,7 +26,10 @@ class DatasetView:
         objects = {(sid, o["object_id"]): o for sid, s in scenes.items() for o in s["objects"]}
         sources = {(sid, x["source_id"]): x for sid, s in scenes.items() for x in s["sources"]}
         instructions = {r["instruction_id"]: r for r in ds.instructions()}
-        return cls(ds, scenes, objects, sources, instructions)
+        by_target: dict[tuple[str, str], list[dict]] = {}
+        for r in instructions.values():
+            by_target.setdefault((r["scene_id"], r["target_id"]), []).append(r)
+        return cls(ds, scenes, objects, sources, instructions, by_target)
 
     def image_path(self, scene_id: str) -> Path:
         return self.ds.image_path(self.scenes[scene_id])

@@ -4,12 +4,17 @@ from __future__ import annotations
 
 import contextlib
 import sqlite3
+import threading
 from datetime import datetime, timedelta, timezone
 from importlib import resources
 
 from flask import current_app, g
 
 BUSY_TIMEOUT_MS = 10_000
+# Writers in this process queue here instead of in SQLite's busy handler, whose growing sleeps
+# starve waiting writers under load (seen as 10 s stalls with 100 clients).  BEGIN IMMEDIATE and
+# the busy timeout still guard against other processes (an export run beside the server).
+_WRITE_LOCK = threading.Lock()
 
 
 def now() -> datetime:
@@ -51,14 +56,15 @@ def close_db(_exc=None) -> None:
 @contextlib.contextmanager
 def immediate(db: sqlite3.Connection):
     """A write transaction that takes the write lock up front (no upgrade deadlocks)."""
-    db.execute("BEGIN IMMEDIATE")
-    try:
-        yield db
-    except BaseException:
-        db.execute("ROLLBACK")
-        raise
-    else:
-        db.execute("COMMIT")
+    with _WRITE_LOCK:
+        db.execute("BEGIN IMMEDIATE")
+        try:
+            yield db
+        except BaseException:
+            db.execute("ROLLBACK")
+            raise
+        else:
+            db.execute("COMMIT")
 
 
 def init_schema(conn: sqlite3.Connection) -> None:

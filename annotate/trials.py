@@ -123,7 +123,7 @@ def api_answer():
         state = _state(db, sess)
         if state["finished"] and sess["finished_at"] is None:
             db.execute("UPDATE sessions SET finished_at = ? WHERE id = ?", (iso_now(), sess["id"]))
-    reply = {"ok": True, "next": state}
+    reply = {"ok": True, "trial_id": f"t-{sess['id']}-{idx}", "next": state}
     if item["practice"]:  # feedback only while practising
         target = dataset_view().objects[(item["scene_id"], item["target_id"])]
         reply["feedback"] = {"correct": bool(correct), "target_bbox": target["bbox"]}
