@@ -46,12 +46,23 @@ def run():
     return render_template("trial.html")
 
 
+def _started_session(db):
+    sess = _session_row(db)
+    if sess is None:
+        raise ApiError(409, "give your consent first")
+    return sess
+
+
+def _first_unanswered(db, session_id: str):
+    return db.execute("SELECT t.* FROM trial_items t LEFT JOIN responses r ON r.session_id = "
+                      "t.session_id AND r.idx = t.idx WHERE t.session_id = ? AND r.idx IS NULL "
+                      "ORDER BY t.idx LIMIT 1", (session_id,)).fetchone()
+
+
 def _state(db, sess) -> dict:
     total = db.execute("SELECT COUNT(*) FROM trial_items WHERE session_id = ?",
                        (sess["id"],)).fetchone()[0]
-    item = db.execute("SELECT t.* FROM trial_items t LEFT JOIN responses r ON r.session_id = "
-                      "t.session_id AND r.idx = t.idx WHERE t.session_id = ? AND r.idx IS NULL "
-                      "ORDER BY t.idx LIMIT 1", (sess["id"],)).fetchone()
+    item = _first_unanswered(db, sess["id"])
     if item is None:
         return {"finished": True, "total": total}
     n_practice = db.execute("SELECT COUNT(*) FROM trial_items WHERE session_id = ? AND practice",
@@ -68,10 +79,7 @@ def _state(db, sess) -> dict:
 @require("subject")
 def api_state():
     db = get_db()
-    sess = _session_row(db)
-    if sess is None:
-        raise ApiError(409, "give your consent first")
-    return jsonify(_state(db, sess))
+    return jsonify(_state(db, _started_session(db)))
 
 
 def _number(data: dict, key: str, lo: float, hi: float) -> float:
@@ -88,9 +96,7 @@ def api_answer():
     if not isinstance(data, dict):
         raise ApiError(400, "send a JSON object")
     db = get_db()
-    sess = _session_row(db)
-    if sess is None:
-        raise ApiError(409, "give your consent first")
+    sess = _started_session(db)
     idx = data.get("idx")
     if not isinstance(idx, int) or isinstance(idx, bool):
         raise ApiError(400, "idx must be an integer")
@@ -111,9 +117,7 @@ def api_answer():
             if (old["click_x"], old["click_y"], old["rt_ms"]) != (x, y, rt):
                 raise ApiError(409, f"trial {idx} is already answered")
         else:
-            first = db.execute("SELECT MIN(t.idx) FROM trial_items t LEFT JOIN responses r ON "
-                               "r.session_id = t.session_id AND r.idx = t.idx WHERE "
-                               "t.session_id = ? AND r.idx IS NULL", (sess["id"],)).fetchone()[0]
+            first = _first_unanswered(db, sess["id"])["idx"]
             if idx != first:
                 raise ApiError(409, f"answer trial {first} first (trials go in order)")
             db.execute("INSERT INTO responses (session_id, idx, trial_id, chosen_target_id, "
