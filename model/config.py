@@ -1,0 +1,61 @@
+"""Model settings: one dataclass, two presets.  Each default says why it is what it is."""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+
+VARIANTS = ("mtcm", "lab", "lab+tab", "full")
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    variant: str = "full"  # mtcm = no attention branches; the paper's ablation adds LAB, TAB, nCAB
+    text_dim: int = 384  # all-MiniLM-L6-v2 token embeddings
+    target_dim: int = 1280  # EfficientNet-Lite0 final features, pooled
+    context_channels: int = 112  # EfficientNet-Lite0 block 10: an inner block, as nCAB wants
+    context_size: int = 8  # its spatial map for a 128 px context crop
+    relation_dim: int = 10  # see features.relation_vector
+    lstm_hidden: int = 128  # paper: 1024; 128 trains in minutes on 2 cores
+    lstm_layers: int = 2  # paper: 3
+    lab_channels: int = 8  # paper: [1x1024x6] x 4 conv layers
+    tab_hidden: int = 256  # paper: [2048] x 5 FC layers
+    ncab_channels: int = 64  # paper: [10x10x512] x 3 conv layers
+    mlp_hidden: int = 256  # paper: [1024] x 3 with batch norm + ReLU
+    mlp_layers: int = 2  # paper: 3
+    embed_dim: int = 128  # joint space where the cosine similarity is taken
+    n_source_slots: int = 9  # tl, tr, bl, br + up to 5 furniture pieces by left-to-right rank
+    dropout: float = 0.1
+    margin: float = 0.2  # triplet / hinge margin on cosine similarities
+    weights: dict = field(default_factory=lambda: {"c": 1.0, "t": 1.0, "l": 1.0, "p": 1.0,
+                                                   "src": 0.1})  # the paper's lambdas
+
+    def __post_init__(self):
+        if self.variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {self.variant!r}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def with_(self, **kw) -> "ModelConfig":
+        return replace(self, **kw)
+
+
+def preset(name: str, **overrides) -> ModelConfig:
+    """``cpu`` (the default, minutes here) or ``paper`` (the paper's dimensions)."""
+    if name == "cpu":
+        return ModelConfig(**overrides)
+    if name == "paper":
+        return ModelConfig(lstm_hidden=1024, lstm_layers=3, lab_channels=6, tab_hidden=2048,
+                           ncab_channels=512, mlp_hidden=1024, mlp_layers=3, embed_dim=1024,
+                           **overrides)
+    raise ValueError(f"preset must be cpu or paper, got {name!r}")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    epochs: int = 30
+    batch_size: int = 32  # paper: 128 (PFN-PIC), 64 (WRS-PV); smaller suits small datasets
+    lr: float = 2e-4  # paper: Adam 2e-4
+    betas: tuple[float, float] = (0.99, 0.9)  # paper's Adam betas
+    seed: int = 0
+    patience: int = 5  # early stopping on validation top-1
+    delta_c: int = 50  # context growth in pixels (paper's best on PFN-PIC)

@@ -1,0 +1,81 @@
+"""The five MTCM-AB terms, one method each, weighted by the paper's lambdas.
+
+Negatives always come from the same image: for each sample, the hardest other candidate of its
+own scene (j) and a second one drawn uniformly (k).  Branch hinge terms (J_l, J_t, J_c) pull the
+branch's embedding of the target towards the instruction and push the negatives' beyond the
+margin (cosine distances), so each branch learns what separates the target from its neighbours.
+"""
+from __future__ import annotations
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+
+class MTCMLoss(nn.Module):
+    def __init__(self, weights: dict, margin: float):
+        super().__init__()
+        self.weights, self.margin = dict(weights), margin
+
+    @staticmethod
+    def negatives(score: torch.Tensor, owner: torch.Tensor, target: torch.Tensor,
+                  generator: torch.Generator | None = None):
+        """Per sample: index of its target, its hardest negative j and a random negative k, all
+        among the candidates of the same sample (image).  Samples with one candidate get none."""
+        B = int(target.shape[0])
+        pos, j, k, has = [], [], [], []
+        for b in range(B):
+            idx = torch.nonzero(owner == b).squeeze(1)
+            t = idx[target[b]]
+            others = idx[idx != t]
+            pos.append(t)
+            if len(others) == 0:
+                j.append(t), k.append(t), has.append(False)
+                continue
+            j.append(others[torch.argmax(score[others].detach())])
+            k.append(others[torch.randint(len(others), (1,), generator=generator)[0]])
+            has.append(True)
+        dev = score.device
+        return (torch.stack(pos), torch.stack(j), torch.stack(k),
+                torch.tensor(has, device=dev))
+
+    def hinge(self, pos_sim, neg_sim, has):
+        """Hinge embedding on cosine distance: d+ pulled to 0, d- pushed beyond the margin."""
+        d_pos = 1 - pos_sim
+        d_neg = 1 - neg_sim
+        loss = d_pos + F.relu(self.margin - d_neg) * has
+        return loss.mean()
+
+    def loss_p(self, out, pos, j, k, has):
+        s = out["score"]
+        lj = F.relu(self.margin - s[pos] + s[j]) * has
+        lk = F.relu(self.margin - s[pos] + s[k]) * has
+        return (lj + lk).mean()
+
+    def loss_l(self, out, pos, j, k, has, owner):
+        e_l = out["e_l"]  # (B, E): the instruction through LAB
+        vis = (out["e_t"] + out["e_c"]).detach()  # the candidates, seen by the other branches
+        vis = F.normalize(vis, dim=1)
+        return self.hinge((e_l * vis[pos]).sum(1), (e_l * vis[j]).sum(1), has)
+
+    def loss_t(self, out, pos, j, k, has, owner):
+        l = out["e_l"].detach()
+        return self.hinge((out["e_t"][pos] * l).sum(1), (out["e_t"][j] * l).sum(1), has)
+
+    def loss_c(self, out, pos, j, k, has, owner):
+        l = out["e_l"].detach()
+        return self.hinge((out["e_c"][pos] * l).sum(1), (out["e_c"][j] * l).sum(1), has)
+
+    def loss_src(self, out, pos, source):
+        return F.cross_entropy(out["source_logits"][pos], source)
+
+    def forward(self, out, owner, target, source, generator=None) -> dict[str, torch.Tensor]:
+        pos, j, k, has = self.negatives(out["score"], owner, target, generator)
+        has = has.float()
+        losses = {"p": self.loss_p(out, pos, j, k, has),
+                  "l": self.loss_l(out, pos, j, k, has, owner),
+                  "t": self.loss_t(out, pos, j, k, has, owner),
+                  "c": self.loss_c(out, pos, j, k, has, owner),
+                  "src": self.loss_src(out, pos, source)}
+        losses["total"] = sum(self.weights[name] * value for name, value in losses.items())
+        return losses

@@ -1,0 +1,183 @@
+"""Training, evaluation and prediction for MTCM-AB on cached features."""
+from __future__ import annotations
+
+import json
+import random
+from collections import Counter, defaultdict
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from scenegen.dataset import Dataset
+
+from .config import ModelConfig, TrainConfig
+from .data import FeatureSet, Sample, collate
+from .features import FeatureStore
+from .network import build
+
+
+def seed_everything(seed: int) -> torch.Generator:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+    torch.use_deterministic_algorithms(True, warn_only=True)
+    return torch.Generator().manual_seed(seed)
+
+
+def forward(model, batch):
+    return model(batch["tokens"], batch["lengths"], batch["f_t"], batch["f_c"], batch["x_r"],
+                 batch["owner"])
+
+
+@torch.no_grad()
+def score_samples(model, samples: list[Sample], sets, batch_size: int = 64):
+    """Per sample: candidate scores (list) and predicted source slot of the top candidate."""
+    model.eval()
+    out = []
+    for i in range(0, len(samples), batch_size):
+        chunk = samples[i:i + batch_size]
+        batch = collate(chunk, sets)
+        res = forward(model, batch)
+        for b, s in enumerate(chunk):
+            idx = torch.nonzero(batch["owner"] == b).squeeze(1)
+            scores = res["score"][idx]
+            top = int(torch.argmax(scores))
+            slot = int(torch.argmax(res["source_logits"][idx[top]]))
+            out.append((scores.tolist(), top, slot))
+    return out
+
+
+def evaluate(model, samples: list[Sample], sets) -> dict:
+    """Top-1 target and source accuracy, overall and per tag and origin, with confusions."""
+    scored = score_samples(model, samples, sets)
+    hits, src_hits = [], []
+    by_tag, by_origin = defaultdict(list), defaultdict(list)
+    confusions = Counter()
+    for s, (_, top, slot) in zip(samples, scored):
+        ok = top == s.target
+        hits.append(ok)
+        src_hits.append(slot == s.source)
+        for tag in s.instruction.get("tags", []) or ["(none)"]:
+            by_tag[tag].append(ok)
+        by_origin[s.instruction["origin"]].append(ok)
+        if not ok:
+            t, p = s.scene["objects"][s.target], s.scene["objects"][top]
+            confusions[(f"{t['color']} {t['category']}", f"{p['color']} {p['category']}")] += 1
+    mean = lambda xs: float(np.mean(xs)) if xs else float("nan")  # noqa: E731
+    return {"n": len(samples), "top1": mean(hits), "source": mean(src_hits),
+            "by_tag": {k: {"n": len(v), "top1": mean(v)} for k, v in sorted(by_tag.items())},
+            "by_origin": {k: {"n": len(v), "top1": mean(v)} for k, v in sorted(by_origin.items())},
+            "confusions": [{"target": a, "chosen": b, "count": c}
+                           for (a, b), c in confusions.most_common(10)]}
+
+
+def load_sets(roots, delta_c: int, progress: bool = True, **store_kw) -> list[FeatureSet]:
+    return [FeatureSet(FeatureStore(r, delta_c, progress=progress, **store_kw), i)
+            for i, r in enumerate(roots)]
+
+
+def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path,
+          progress: bool = True, resume: bool = False, sets=None) -> dict:
+    """Train on the train splits of ``roots``, validate on their val splits each epoch, keep
+    the best checkpoint (``best.pt``) and the last (``last.pt``, for resume)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    gen = seed_everything(tcfg.seed)
+    sets = sets or load_sets(roots, tcfg.delta_c, progress)
+    train_s = [s for fs in sets for s in fs.samples("train")]
+    val_s = [s for fs in sets for s in fs.samples("val")] or train_s
+    if not train_s:
+        raise ValueError("no training samples: the datasets have no train-split instructions "
+                         "(run `scenegen instruct` or import PFN-PIC)")
+    model, criterion = build(cfg)
+    opt = torch.optim.Adam(model.parameters(), lr=tcfg.lr, betas=tcfg.betas)
+    start, best, history, stale = 0, -1.0, [], 0
+    if resume and (out / "last.pt").exists():
+        ck = torch.load(out / "last.pt", weights_only=False)
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["optimizer"])
+        start, best, history, stale = ck["epoch"] + 1, ck["best"], ck["history"], ck["stale"]
+        gen.set_state(ck["generator"])
+        torch.set_rng_state(ck["torch_rng"])
+    for epoch in range(start, tcfg.epochs):
+        model.train()
+        order = torch.randperm(len(train_s), generator=gen).tolist()
+        totals = Counter()
+        bar = tqdm(range(0, len(order), tcfg.batch_size), desc=f"epoch {epoch + 1}/{tcfg.epochs}",
+                   disable=not progress, leave=False)
+        for i in bar:
+            chunk = [train_s[j] for j in order[i:i + tcfg.batch_size]]
+            if len(chunk) < 2:
+                continue  # batch norm needs two samples
+            batch = collate(chunk, sets)
+            losses = criterion(forward(model, batch), batch["owner"], batch["target"],
+                               batch["source"], gen)
+            opt.zero_grad()
+            losses["total"].backward()
+            opt.step()
+            totals.update({k: v.item() * len(chunk) for k, v in losses.items()})
+            bar.set_postfix(loss=f"{losses["total"].item():.3f}")
+        val = evaluate(model, val_s, sets)
+        history.append({"epoch": epoch + 1, "val_top1": val["top1"],
+                        **{f"loss_{k}": v / len(train_s) for k, v in totals.items()}})
+        if progress:
+            print(f"epoch {epoch + 1}: loss {history[-1]['loss_total']:.4f}  "
+                  f"val top-1 {val['top1']:.3f}  source {val['source']:.3f}")
+        stale = 0 if val["top1"] > best else stale + 1
+        if val["top1"] > best:
+            best = val["top1"]
+            save(out / "best.pt", model, cfg, tcfg, roots, epoch, best, history)
+        save(out / "last.pt", model, cfg, tcfg, roots, epoch, best, history, opt, stale, gen)
+        if stale >= tcfg.patience:
+            break
+    return {"best_val_top1": best, "epochs": len(history), "history": history}
+
+
+def save(path, model, cfg, tcfg, roots, epoch, best, history, opt=None, stale=0, gen=None):
+    ck = {"model": model.state_dict(), "config": cfg.to_dict(), "train": asdict(tcfg),
+          "datasets": [str(r) for r in roots], "epoch": epoch, "best": best, "history": history,
+          "stale": stale}
+    if opt is not None:
+        ck.update(optimizer=opt.state_dict(), generator=gen.get_state(),
+                  torch_rng=torch.get_rng_state())
+    tmp = Path(path).with_suffix(".tmp")
+    torch.save(ck, tmp)
+    tmp.replace(path)
+
+
+def load_checkpoint(path):
+    ck = torch.load(path, weights_only=False)
+    cfg = ModelConfig(**ck["config"])
+    model, _ = build(cfg)
+    model.load_state_dict(ck["model"])
+    model.eval()
+    return model, cfg, TrainConfig(**{k: tuple(v) if isinstance(v, list) else v
+                                      for k, v in ck["train"].items()}), ck
+
+
+def predict(checkpoint, root, run: str, split: str | None = "test", progress: bool = True) -> Path:
+    """Write predictions/<run>.jsonl for the dataset's instructions (one split or all)."""
+    model, cfg, tcfg, _ = load_checkpoint(checkpoint)
+    (fs,) = load_sets([root], tcfg.delta_c, progress)
+    samples = fs.samples(split)
+    records = []
+    from .features import source_slot
+    for s, (scores, top, slot) in zip(samples, score_samples(model, samples, [fs])):
+        objs = s.scene["objects"]
+        by_slot = {source_slot(s.scene, src["source_id"]): src["source_id"]
+                   for src in s.scene["sources"]}
+        records.append({"instruction_id": s.instruction["instruction_id"],
+                        "scene_id": s.scene["scene_id"], "run": run,
+                        "predicted_target_id": objs[top]["object_id"],
+                        "predicted_source_id": by_slot.get(slot, objs[top]["source_id"]),
+                        "scores": {o["object_id"]: round(float(v), 5)
+                                   for o, v in zip(objs, scores)}})
+    Dataset(root).write_predictions(run, records)
+    return Path(root) / "predictions" / f"{run}.jsonl"
+
+
+def dump(obj) -> str:
+    return json.dumps(obj, indent=2, sort_keys=True)
