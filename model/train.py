@@ -119,7 +119,7 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
             losses["total"].backward()
             opt.step()
             totals.update({k: v.item() * len(chunk) for k, v in losses.items()})
-            bar.set_postfix(loss=f"{losses["total"].item():.3f}")
+            bar.set_postfix(loss=f"{losses['total'].item():.3f}")
         val = evaluate(model, val_s, sets)
         history.append({"epoch": epoch + 1, "val_top1": val["top1"],
                         **{f"loss_{k}": v / len(train_s) for k, v in totals.items()}})

@@ -1,0 +1,114 @@
+"""``mtcm`` (or ``python -m model``): train, eval, predict, import-pfnpic.
+
+    mtcm train DATASET... --out runs/full-s0 [--variant full --delta-c 50 --seed 0 --epochs 30]
+    mtcm eval CHECKPOINT DATASET [--split test] [--json]
+    mtcm predict CHECKPOINT DATASET --run NAME [--split test]
+    mtcm import-pfnpic PFN_PIC_DATASET_DIR --out DIR [--lang en]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from scenegen.dataset import DatasetError
+
+
+def _train(args) -> int:
+    from .config import TrainConfig, preset
+    from .train import train
+    cfg = preset(args.preset, variant=args.variant)
+    tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
+                       patience=args.patience, delta_c=args.delta_c)
+    result = train(args.datasets, cfg, tcfg, args.out, progress=not args.quiet, resume=args.resume)
+    print(f"mtcm train: best val top-1 {result['best_val_top1']:.4f} after {result['epochs']} "
+          f"epochs; checkpoints in {args.out}/best.pt and last.pt")
+    return 0
+
+
+def _eval(args) -> int:
+    from .train import evaluate, load_checkpoint, load_sets
+    model, cfg, tcfg, _ = load_checkpoint(args.checkpoint)
+    sets = load_sets([args.dataset], tcfg.delta_c, progress=not args.quiet)
+    res = evaluate(model, sets[0].samples(args.split), sets)
+    if args.json:
+        print(json.dumps(res, indent=2))
+        return 0
+    print(f"{args.split or 'all'}: n={res['n']}  top-1 {res['top1']:.4f}  source {res['source']:.4f}")
+    for group in ("by_origin", "by_tag"):
+        print(f"{group.replace('_', ' ')}:")
+        for k, v in res[group].items():
+            print(f"  {k:<18} n={v['n']:<6} top-1 {v['top1']:.4f}")
+    if res["confusions"]:
+        print("most frequent confusions (target -> chosen):")
+        for c in res["confusions"]:
+            print(f"  {c['target']} -> {c['chosen']}: {c['count']}")
+    return 0
+
+
+def _predict(args) -> int:
+    from .train import predict
+    path = predict(args.checkpoint, args.dataset, args.run, args.split, progress=not args.quiet)
+    print(f"mtcm predict: wrote {path}")
+    return 0
+
+
+def _import(args) -> int:
+    from .pfnpic import import_pfnpic
+    r = import_pfnpic(args.source, args.out, args.lang, args.split_x, args.split_y)
+    print(f"mtcm import-pfnpic: {r['scenes']} images, {r['instructions']} instructions into {args.out}")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    from .config import VARIANTS
+    ap = argparse.ArgumentParser(prog="mtcm", allow_abbrev=False, description="MTCM-AB")
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("train", allow_abbrev=False, help="train on one or more datasets")
+    p.add_argument("datasets", nargs="+")
+    p.add_argument("--out", required=True, help="run folder for checkpoints")
+    p.add_argument("--variant", choices=VARIANTS, default="full")
+    p.add_argument("--preset", choices=["cpu", "paper"], default="cpu")
+    p.add_argument("--delta-c", type=int, default=50, dest="delta_c")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--epochs", type=int, default=30)
+    p.add_argument("--batch-size", type=int, default=32, dest="batch_size")
+    p.add_argument("--lr", type=float, default=2e-4)
+    p.add_argument("--patience", type=int, default=5)
+    p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(fn=_train)
+    for name, fn in (("eval", _eval), ("predict", _predict)):
+        p = sub.add_parser(name, allow_abbrev=False)
+        p.add_argument("checkpoint")
+        p.add_argument("dataset")
+        p.add_argument("--split", default="test", help="train, val, test or all")
+        p.add_argument("--quiet", action="store_true")
+        if name == "eval":
+            p.add_argument("--json", action="store_true")
+        else:
+            p.add_argument("--run", required=True, help="name of predictions/<run>.jsonl")
+        p.set_defaults(fn=fn)
+    p = sub.add_parser("import-pfnpic", allow_abbrev=False, help="PFN-PIC -> dataset contract")
+    p.add_argument("source", help="PFN-PIC's dataset/ folder (en.train.jsonl, image_file/)")
+    p.add_argument("--out", required=True)
+    p.add_argument("--lang", default="en", choices=["en", "ja"])
+    p.add_argument("--split-x", type=float, default=0.49, dest="split_x")
+    p.add_argument("--split-y", type=float, default=0.50, dest="split_y")
+    p.set_defaults(fn=_import)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    if getattr(args, "split", None) == "all":
+        args.split = None
+    try:
+        return args.fn(args)
+    except (DatasetError, ValueError, FileNotFoundError) as e:
+        print(f"mtcm: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,184 @@
+"""MTCM-AB: branch shapes, attention, losses, overfitting, determinism, checkpoints, caches,
+and the CLI end to end.  Real encoders (MiniLM, EfficientNet-Lite0) on a few real scenes."""
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+import torch
+
+from model.config import ModelConfig, TrainConfig
+from model.data import collate
+from model.features import FeatureStore
+from model.network import LAB, NCAB, TAB, build
+from model.train import evaluate, forward, load_checkpoint, load_sets, seed_everything, train
+from scenegen.cli import main as scenegen
+from scenegen.dataset import Dataset, validate_dataset
+
+
+@pytest.fixture(scope="session")
+def tiny(tmp_path_factory):
+    out = tmp_path_factory.mktemp("model") / "tiny"
+    assert scenegen(["--scenes", "10", "--out", str(out), "--width", "160", "--height", "120",
+                     "--box-objects", "4-6", "--instructions", "2", "--quiet", "--workers", "1",
+                     "--seed", "4"]) == 0
+    return out
+
+
+@pytest.fixture(scope="session")
+def sets(tiny):
+    return load_sets([tiny], 50, progress=False)
+
+
+def batch_of(sets, n=6, split="train"):
+    return collate(sets[0].samples(split)[:n], sets)
+
+
+def test_branch_shapes(sets):
+    b = batch_of(sets)
+    B, M = len(b["target"]), len(b["owner"])
+    cfg = ModelConfig()
+    o_l, a_l = LAB(384, 32, 2, 4, True)(b["tokens"], b["lengths"])
+    assert o_l.shape == a_l.shape == (B, 2 * 2 * 32)
+    o_t, a_t = TAB(1280, 64, True)(b["f_t"])
+    assert o_t.shape == a_t.shape == (M, 1280)
+    o_c, a_c = NCAB(112, 16, True)(b["f_c"])
+    assert o_c.shape == (M, 16) and a_c.shape == (M, 8, 8)
+    model, _ = build(cfg)
+    out = forward(model, b)
+    assert out["score"].shape == (M,) and out["source_logits"].shape == (M, 9)
+    assert out["v"].shape == (M, cfg.embed_dim) and out["l"].shape == (B, cfg.embed_dim)
+
+
+def test_attention_in_unit_range_and_masks_features(sets):
+    b = batch_of(sets)
+    tab = TAB(1280, 64, True)
+    o_t, a_t = tab(b["f_t"])
+    assert 0 <= float(a_t.min()) and float(a_t.max()) <= 1
+    assert torch.allclose(o_t, a_t * b["f_t"])
+    with torch.no_grad():  # an attention that says "nothing here" removes the features
+        tab.att.weight.zero_()
+        tab.att.bias.fill_(-50)
+    o_t, _ = tab(b["f_t"])
+    assert float(o_t.abs().max()) < 1e-12
+    lab = LAB(384, 32, 2, 4, True)
+    o_l, a_l = lab(b["tokens"], b["lengths"])
+    assert 0 <= float(a_l.min()) and float(a_l.max()) <= 1
+    ncab = NCAB(112, 16, True)
+    with torch.no_grad():
+        ncab.att.weight.zero_()
+        ncab.att.bias.fill_(-50)
+        ncab.c4.bias.zero_()
+    o_c, a_c = ncab(b["f_c"])
+    assert float(a_c.max()) < 1e-12 and float(o_c.abs().max()) < 1e-9
+    off = NCAB(112, 16, False)(b["f_c"])[1]
+    assert torch.equal(off, torch.ones_like(off))  # the MTCM baseline: no attention at all
+
+
+def test_losses_and_same_image_negatives(sets):
+    seed_everything(0)
+    b = batch_of(sets, 8)
+    model, crit = build(ModelConfig())
+    out = forward(model, b)
+    losses = crit(out, b["owner"], b["target"], b["source"])
+    assert set(losses) == {"p", "l", "t", "c", "src", "total"}
+    assert all(float(v) >= 0 for v in losses.values())
+    pos, j, k, has = crit.negatives(out["score"], b["owner"], b["target"])
+    assert torch.equal(b["owner"][pos], b["owner"][j]) and torch.equal(b["owner"][pos], b["owner"][k])
+    assert bool(((pos != j) | ~has).all()) and bool(((pos != k) | ~has).all())
+    # A perfectly separated batch has a zero triplet term.
+    out2 = dict(out, score=torch.where(torch.isin(torch.arange(len(b["owner"])), pos), 1.0, -1.0))
+    assert float(crit.loss_p(out2, pos, j, k, has.float())) == 0.0
+    _, crit_mtcm = build(ModelConfig(variant="mtcm"))
+    assert crit_mtcm.weights["l"] == crit_mtcm.weights["t"] == crit_mtcm.weights["c"] == 0
+    assert build(ModelConfig(variant="lab+tab"))[1].weights == {"c": 0.0, "t": 1.0, "l": 1.0,
+                                                                "p": 1.0, "src": 0.1}
+
+
+def test_tiny_dataset_overfits(sets):
+    gen = seed_everything(0)
+    samples = sets[0].samples("train")[:12]
+    model, crit = build(ModelConfig())
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    acc = 0.0
+    for step in range(100):
+        model.train()
+        b = collate(samples, sets)
+        loss = crit(forward(model, b), b["owner"], b["target"], b["source"], gen)["total"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        if step % 10 == 9:
+            acc = evaluate(model, samples, sets)["top1"]
+            if acc == 1.0:
+                break
+    assert acc == 1.0, f"still {acc:.2f} after {step + 1} steps"
+
+
+def test_seeded_training_is_deterministic_and_checkpoints_round_trip(tiny, sets, tmp_path):
+    tcfg = TrainConfig(epochs=2, batch_size=16, seed=3)
+    r1 = train([tiny], ModelConfig(), tcfg, tmp_path / "a", progress=False, sets=sets)
+    r2 = train([tiny], ModelConfig(), tcfg, tmp_path / "b", progress=False, sets=sets)
+    assert r1["history"] == r2["history"]
+    a = torch.load(tmp_path / "a" / "last.pt", weights_only=False)["model"]
+    b = torch.load(tmp_path / "b" / "last.pt", weights_only=False)["model"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    model, cfg, t2, ck = load_checkpoint(tmp_path / "a" / "last.pt")
+    assert cfg == ModelConfig() and t2 == tcfg and ck["epoch"] == 1
+    trained, _ = build(cfg)
+    trained.load_state_dict(a)
+    trained.eval()
+    batch = batch_of(sets, 4, "val")
+    with torch.no_grad():
+        assert torch.equal(forward(model, batch)["score"], forward(trained, batch)["score"])
+    # Resume: a run stopped after epoch 1 and resumed equals the uninterrupted one.
+    train([tiny], ModelConfig(), TrainConfig(epochs=1, batch_size=16, seed=3), tmp_path / "c",
+          progress=False, sets=sets)
+    r3 = train([tiny], ModelConfig(), tcfg, tmp_path / "c", progress=False, resume=True, sets=sets)
+    assert r3["history"] == r1["history"]
+
+
+def test_cache_invalidation(tiny, sets, tmp_path):
+    ds = tmp_path / "copy"
+    shutil.copytree(tiny, ds, ignore=shutil.ignore_patterns(".cache"))
+    s1 = FeatureStore(ds, 50, progress=False)
+    s1.load()
+    assert sorted(s1.built) == ["context", "target", "text"]
+    s2 = FeatureStore(ds, 50, progress=False)
+    s2.load()
+    assert s2.built == []  # nothing recomputed
+    s3 = FeatureStore(ds, 25, progress=False)
+    s3.load()
+    assert s3.built == ["context"]  # delta_c touches the context crops only
+    records = Dataset(ds).instructions()
+    records[0]["text"] = "bring me the thing in the top left box"
+    Dataset(ds).write_instructions(records)
+    s4 = FeatureStore(ds, 50, progress=False)
+    f = s4.load()
+    assert s4.built == ["text"]
+    assert f["text"][records[0]["instruction_id"]].shape[1] == 384
+
+
+def test_cli_end_to_end(tiny, tmp_path, capsys):
+    from model.cli import main as mtcm
+    ds = tmp_path / "ds"
+    shutil.copytree(tiny, ds)
+    run = tmp_path / "run"
+    assert mtcm(["train", str(ds), "--out", str(run), "--epochs", "2", "--quiet",
+                 "--variant", "lab"]) == 0
+    assert "best val top-1" in capsys.readouterr().out
+    assert mtcm(["eval", str(run / "best.pt"), str(ds), "--split", "all", "--json",
+                 "--quiet"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    n = len(Dataset(ds).instructions())
+    assert res["n"] == n and 0.0 <= res["top1"] <= 1.0 and "by_tag" in res
+    assert mtcm(["predict", str(run / "best.pt"), str(ds), "--run", "lab-s0", "--split", "all",
+                 "--quiet"]) == 0
+    preds = Dataset(ds).predictions("lab-s0")
+    assert len(preds) == n and validate_dataset(ds) == []
+    hits = sum(p["predicted_target_id"] == i["target_id"]
+               for p, i in zip(preds, Dataset(ds).instructions()))
+    assert hits / n == pytest.approx(res["top1"])  # the file agrees with the metric
+    assert mtcm(["train", str(tmp_path / "nope"), "--out", str(run)]) == 2
+    assert "does not exist" in capsys.readouterr().err
