@@ -182,3 +182,33 @@ def test_cli_end_to_end(tiny, tmp_path, capsys):
     assert hits / n == pytest.approx(res["top1"])  # the file agrees with the metric
     assert mtcm(["train", str(tmp_path / "nope"), "--out", str(run)]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_predictor_api_matches_the_dataset_pipeline(tiny, sets, tmp_path):
+    from model.predictor import Predictor
+    run = tmp_path / "run"
+    train([tiny], ModelConfig(), TrainConfig(epochs=1, batch_size=16), run, progress=False, sets=sets)
+    p = Predictor.from_checkpoint(run / "best.pt")
+    ds = Dataset(tiny)
+    scene = ds.scenes()[0]
+    ins = next(i for i in ds.instructions() if i["scene_id"] == scene["scene_id"])
+    boxes = [{"object_id": o["object_id"], "bbox": o["bbox"], "source_id": o["source_id"]}
+             for o in scene["objects"]]
+    out = p.predict(ds.image_path(scene), boxes, ins["text"], sources=scene["sources"])
+    assert [r["object_id"] for r in out["ranking"]] != [] and len(out["ranking"]) == len(boxes)
+    scores = [r["score"] for r in out["ranking"]]
+    assert scores == sorted(scores, reverse=True) and out["target"] == out["ranking"][0]["object_id"]
+    assert out["source"] in {s["source_id"] for s in scene["sources"]}
+    a = out["attention"]["context"]
+    assert a.shape == (8, 8) and 0 <= a.min() and a.max() <= 1
+    # Same scores as the cached-feature path (crops and encoders are the same code).
+    model, _, _, _ = load_checkpoint(run / "best.pt")
+    from model.train import score_samples
+    sample = next(s for s in sets[0].samples(None) if s.instruction["instruction_id"] == ins["instruction_id"])
+    (cached, _, _), = score_samples(model, [sample], sets)
+    api = {r["index"]: r["score"] for r in out["ranking"]}
+    assert [round(api[i], 2) for i in range(len(cached))] == [round(c, 2) for c in cached]
+    # Default sources: the four quadrants.
+    assert p.predict(ds.image_path(scene), [o["bbox"] for o in scene["objects"]], ins["text"])["source"] in {"tl", "tr", "bl", "br"}
+    with pytest.raises(ValueError, match="at least one candidate"):
+        p.predict(ds.image_path(scene), [], "bring me the mug")

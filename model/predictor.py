@@ -1,0 +1,109 @@
+"""The inference API for robot integration.
+
+    p = Predictor.from_checkpoint("runs/full/best.pt")
+    out = p.predict(image, boxes, "bring me the red cup in the top left box")
+    out["ranking"][0]  ->  {"index": 3, "object_id": "o3", "score": 0.91, "bbox": [...]}
+
+``image`` is a PIL image or a path; ``boxes`` a list of [x, y, w, h] (or dicts with ``bbox`` and
+optionally ``object_id`` / ``source_id``); ``sources`` (optional) a list of dicts with
+``source_id`` and ``bbox``, by default the four quadrants tl/tr/bl/br of a boxes view.
+Image features are cached per (image, boxes): a second instruction about the same scene only
+encodes the text and runs the network ("warm").
+"""
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+import torch
+from PIL import Image
+
+from .features import context_box, relation_vector, source_slot
+from .train import load_checkpoint
+
+
+class Predictor:
+    def __init__(self, model, cfg, tcfg, text_path=None, backbone="efficientnet-lite0",
+                 vision_weights=None):
+        from .encoders import TextEncoder, VisionEncoder
+        self.model, self.cfg, self.tcfg = model, cfg, tcfg
+        self.text = TextEncoder(text_path)
+        self.vision = VisionEncoder(backbone, vision_weights)
+        self._scene_cache: dict[str, dict] = {}
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, **kw) -> "Predictor":
+        model, cfg, tcfg, _ = load_checkpoint(path)
+        return cls(model, cfg, tcfg, **kw)
+
+    def _scene(self, image: Image.Image, boxes: list, sources: list | None) -> dict:
+        w, h = image.size
+        if sources is None:
+            sources = [{"source_id": s, "bbox": b} for s, b in
+                       {"tl": [0, 0, w / 2, h / 2], "tr": [w / 2, 0, w / 2, h / 2],
+                        "bl": [0, h / 2, w / 2, h / 2], "br": [w / 2, h / 2, w / 2, h / 2]}.items()]
+        objects = []
+        for i, b in enumerate(boxes):
+            d = dict(b) if isinstance(b, dict) else {"bbox": list(b)}
+            d.setdefault("object_id", f"o{i}")
+            if "source_id" not in d:
+                cx, cy = d["bbox"][0] + d["bbox"][2] / 2, d["bbox"][1] + d["bbox"][3] / 2
+                d["source_id"] = min(sources, key=lambda s: _dist_to_box(cx, cy, s["bbox"]))["source_id"]
+            objects.append(d)
+        return {"width": w, "height": h, "objects": objects, "sources": sources}
+
+    def _visual(self, image: Image.Image, scene: dict) -> dict:
+        key = hashlib.sha256(image.tobytes() + repr(scene["objects"]).encode()).hexdigest()
+        if key not in self._scene_cache:
+            t_crops = [image.crop(_int_box(o["bbox"])) for o in scene["objects"]]
+            c_crops = [image.crop(context_box(o["bbox"], self.tcfg.delta_c, scene["width"],
+                                              scene["height"])) for o in scene["objects"]]
+            self._scene_cache[key] = {
+                "f_t": torch.from_numpy(self.vision.target_features(t_crops).astype(np.float32)),
+                "f_c": torch.from_numpy(self.vision.context_features(c_crops).astype(np.float32)),
+                "x_r": torch.from_numpy(np.stack([relation_vector(scene, o) for o in scene["objects"]]))}
+            if len(self._scene_cache) > 64:
+                self._scene_cache.pop(next(iter(self._scene_cache)))
+        return self._scene_cache[key]
+
+    @torch.no_grad()
+    def predict(self, image, boxes: list, instruction: str, sources: list | None = None) -> dict:
+        if not boxes:
+            raise ValueError("predict needs at least one candidate box")
+        if not isinstance(image, Image.Image):
+            image = Image.open(image)
+        image = image.convert("RGB")
+        scene = self._scene(image, boxes, sources)
+        vis = self._visual(image, scene)
+        tokens = torch.from_numpy(self.text.encode([instruction])[0].astype(np.float32))[None]
+        M = len(scene["objects"])
+        out = self.model(tokens, torch.tensor([tokens.shape[1]]), vis["f_t"], vis["f_c"],
+                         vis["x_r"], torch.zeros(M, dtype=torch.long))
+        scores = out["score"].numpy()
+        order = np.argsort(-scores, kind="stable")
+        top = int(order[0])
+        slot = int(torch.argmax(out["source_logits"][top]))
+        by_slot = {source_slot(scene, s["source_id"]): s["source_id"] for s in scene["sources"]}
+        return {"ranking": [{"index": int(i), "object_id": scene["objects"][i]["object_id"],
+                             "score": float(scores[i]), "bbox": scene["objects"][i]["bbox"]}
+                            for i in order],
+                "target": scene["objects"][top]["object_id"],
+                "source": by_slot.get(slot, scene["objects"][top]["source_id"]),
+                "attention": {"context": out["a_c"][top].numpy(),
+                              "context_box": context_box(scene["objects"][top]["bbox"],
+                                                         self.tcfg.delta_c, scene["width"],
+                                                         scene["height"]),
+                              "language": out["a_l"][0].numpy()}}
+
+
+def _int_box(b):
+    x, y, w, h = b
+    return int(x), int(y), max(int(x) + 1, int(np.ceil(x + w))), max(int(y) + 1, int(np.ceil(y + h)))
+
+
+def _dist_to_box(x, y, b):
+    bx, by, bw, bh = b
+    dx = max(bx - x, 0, x - (bx + bw))
+    dy = max(by - y, 0, y - (by + bh))
+    return dx * dx + dy * dy
