@@ -3,6 +3,7 @@
     mtcm train DATASET... --out runs/full-s0 [--variant full --delta-c 50 --seed 0 --epochs 30]
     mtcm eval CHECKPOINT DATASET [--split test] [--json]
     mtcm predict CHECKPOINT DATASET --run NAME [--split test]
+    mtcm explain CHECKPOINT DATASET --out DIR [--split test --n 8]
     mtcm import-pfnpic PFN_PIC_DATASET_DIR --out DIR [--lang en]
 """
 from __future__ import annotations
@@ -53,6 +54,14 @@ def _predict(args) -> int:
     return 0
 
 
+def _explain(args) -> int:
+    from .explain import explain
+    paths = explain(args.checkpoint, args.dataset, args.out, args.split, args.n,
+                    progress=not args.quiet)
+    print(f"mtcm explain: wrote {len(paths)} pictures to {args.out}")
+    return 0
+
+
 def _import(args) -> int:
     from .pfnpic import import_pfnpic
     r = import_pfnpic(args.source, args.out, args.lang, args.split_x, args.split_y)
@@ -89,6 +98,14 @@ def parser() -> argparse.ArgumentParser:
         else:
             p.add_argument("--run", required=True, help="name of predictions/<run>.jsonl")
         p.set_defaults(fn=fn)
+    p = sub.add_parser("explain", allow_abbrev=False, help="attention pictures")
+    p.add_argument("checkpoint")
+    p.add_argument("dataset")
+    p.add_argument("--out", required=True)
+    p.add_argument("--split", default="test")
+    p.add_argument("--n", type=int, default=8, help="how many instructions")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(fn=_explain)
     p = sub.add_parser("import-pfnpic", allow_abbrev=False, help="PFN-PIC -> dataset contract")
     p.add_argument("source", help="PFN-PIC's dataset/ folder (en.train.jsonl, image_file/)")
     p.add_argument("--out", required=True)

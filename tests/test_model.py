@@ -212,3 +212,16 @@ def test_predictor_api_matches_the_dataset_pipeline(tiny, sets, tmp_path):
     assert p.predict(ds.image_path(scene), [o["bbox"] for o in scene["objects"]], ins["text"])["source"] in {"tl", "tr", "bl", "br"}
     with pytest.raises(ValueError, match="at least one candidate"):
         p.predict(ds.image_path(scene), [], "bring me the mug")
+
+
+def test_explain_writes_attention_pictures(tiny, sets, tmp_path):
+    from PIL import Image
+    from model.cli import main as mtcm
+    run = tmp_path / "run"
+    train([tiny], ModelConfig(), TrainConfig(epochs=1, batch_size=16), run, progress=False, sets=sets)
+    assert mtcm(["explain", str(run / "best.pt"), str(tiny), "--out", str(tmp_path / "pics"),
+                 "--split", "all", "--n", "3", "--quiet"]) == 0
+    pics = sorted((tmp_path / "pics").glob("*.png"))
+    assert len(pics) == 3
+    with Image.open(pics[0]) as im:
+        assert im.width >= 480 and im.height > im.width * 120 / 160  # picture plus the token strip

@@ -1,0 +1,101 @@
+"""Pictures of what the model looked at: the nCAB attention over each candidate's context, the
+chosen (magenta) and true (green) boxes, and a saliency over the instruction's sub-word tokens.
+
+Token saliency: LAB's own attention acts on the Bi-LSTM's hidden state, not on tokens, so the
+per-token picture is gradient x input of the chosen candidate's score with respect to each
+token embedding, normalised to [0, 1].
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+from PIL import Image, ImageDraw, ImageFont
+
+from scenegen.dataset import Dataset
+
+from .data import collate
+from .features import context_box
+from .train import forward, load_checkpoint, load_sets
+
+HEAT = np.array([255, 40, 40], dtype=np.float32)
+
+
+def _font(size):
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:
+        return ImageFont.load_default()
+
+
+def explain(checkpoint, root, out: str | Path, split: str | None = "test", n: int = 8,
+            progress: bool = False) -> list[Path]:
+    model, cfg, tcfg, _ = load_checkpoint(checkpoint)
+    sets = load_sets([root], tcfg.delta_c, progress)
+    samples = sets[0].samples(split)[:n]
+    from .encoders import TextEncoder
+    tok = TextEncoder().tokenizer
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for s in samples:
+        batch = collate([s], sets)
+        tokens = batch["tokens"].clone().requires_grad_(True)
+        res = model(tokens, batch["lengths"], batch["f_t"], batch["f_c"], batch["x_r"],
+                    batch["owner"])
+        top = int(torch.argmax(res["score"]))
+        res["score"][top].backward()
+        sal = (tokens.grad * tokens).sum(-1).abs()[0].detach().numpy()  # (T,)
+        sal = sal / (sal.max() + 1e-12)
+        words = tok.convert_ids_to_tokens(tok(s.instruction["text"], truncation=True,
+                                              max_length=40)["input_ids"])
+        paths.append(_draw(Dataset(root), s, res["a_c"].detach().numpy(), top, tcfg.delta_c,
+                           words, sal, out))
+    return paths
+
+
+def _draw(ds, s, a_c, top, delta_c, words, sal, out: Path) -> Path:
+    scene = s.scene
+    with Image.open(ds.image_path(scene)) as im:
+        img = im.convert("RGB")
+    base = np.asarray(img, dtype=np.float32)
+    heat = np.zeros(base.shape[:2], dtype=np.float32)
+    for i, o in enumerate(scene["objects"]):
+        x0, y0, x1, y1 = context_box(o["bbox"], delta_c, scene["width"], scene["height"])
+        up = np.asarray(Image.fromarray((a_c[i] * 255).astype(np.uint8)).resize(
+            (x1 - x0, y1 - y0), Image.BILINEAR), dtype=np.float32) / 255
+        heat[y0:y1, x0:x1] = np.maximum(heat[y0:y1, x0:x1], up)
+    mixed = base * (1 - 0.55 * heat[..., None]) + HEAT * 0.55 * heat[..., None]
+    k = max(1, 480 // img.width)  # small renders are scaled up so the words fit under them
+    pic = Image.fromarray(mixed.clip(0, 255).astype(np.uint8)).resize(
+        (img.width * k, img.height * k), Image.NEAREST)
+    font = _font(12)
+    probe = ImageDraw.Draw(pic)
+    lines, x = 1, 4
+    for word in words:
+        width = probe.textlength(word, font=font) + 6
+        if x + width > pic.width:
+            lines, x = lines + 1, 4
+        x += width
+    canvas = Image.new("RGB", (pic.width, pic.height + 20 * lines + 30), "white")
+    canvas.paste(pic, (0, 0))
+    d = ImageDraw.Draw(canvas)
+    for idx, colour in ((s.target, (0, 200, 0)), (top, (255, 0, 220))):
+        x, y, w, h = (v * k for v in scene["objects"][idx]["bbox"])
+        d.rectangle([x, y, x + w - 1, y + h - 1], outline=colour, width=2)
+    x, y = 4, pic.height + 6
+    for word, v in zip(words, list(sal) + [0.0] * (len(words) - len(sal))):
+        width = d.textlength(word, font=font) + 6
+        if x + width > canvas.width:
+            x, y = 4, y + 20
+        shade = int(255 - 200 * v)
+        d.rectangle([x - 2, y - 2, x + width - 4, y + 15], fill=(255, shade, shade))
+        d.text((x, y), word, fill=(0, 0, 0), font=font)
+        x += width
+    verdict = "correct" if top == s.target else "wrong"
+    d.text((4, y + 24), f"{verdict}: chose {scene['objects'][top]['object_id']} (magenta), "
+           f"target {scene['objects'][s.target]['object_id']} (green)", fill=(0, 0, 0), font=font)
+    path = out / f"{s.instruction['instruction_id']}.png"
+    canvas.save(path)
+    return path
