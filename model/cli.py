@@ -3,6 +3,7 @@
     mtcm train DATASET... --out runs/full-s0 [--variant full --delta-c 50 --seed 0 --epochs 30]
     mtcm eval CHECKPOINT DATASET [--split test] [--json]
     mtcm predict CHECKPOINT DATASET --run NAME [--split test]
+    mtcm experiment DATASET... --out DIR [--seeds 5 --variants mtcm,lab,lab+tab,full --delta-c 0,50,100]
     mtcm explain CHECKPOINT DATASET --out DIR [--split test --n 8]
     mtcm import-pfnpic PFN_PIC_DATASET_DIR --out DIR [--lang en]
 """
@@ -62,6 +63,15 @@ def _explain(args) -> int:
     return 0
 
 
+def _experiment(args) -> int:
+    from .experiment import run_protocol
+    rows = run_protocol(args.datasets, args.out, tuple(args.variants.split(",")),
+                        tuple(range(args.seeds)), tuple(int(x) for x in args.delta_c.split(",")),
+                        args.epochs, args.preset, args.split, progress=not args.quiet)
+    print(f"mtcm experiment: {len(rows)} runs; tables in {args.out}/tables.md and results.csv")
+    return 0
+
+
 def _import(args) -> int:
     from .pfnpic import import_pfnpic
     r = import_pfnpic(args.source, args.out, args.lang, args.split_x, args.split_y)
@@ -106,6 +116,17 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--n", type=int, default=8, help="how many instructions")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(fn=_explain)
+    p = sub.add_parser("experiment", allow_abbrev=False, help="seeds x variants x delta_c")
+    p.add_argument("datasets", nargs="+")
+    p.add_argument("--out", required=True)
+    p.add_argument("--variants", default="mtcm,lab,lab+tab,full")
+    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--delta-c", default="50", dest="delta_c", help="e.g. 0,25,50,75,100,125,150")
+    p.add_argument("--epochs", type=int, default=30)
+    p.add_argument("--preset", choices=["cpu", "paper"], default="cpu")
+    p.add_argument("--split", default="test")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(fn=_experiment)
     p = sub.add_parser("import-pfnpic", allow_abbrev=False, help="PFN-PIC -> dataset contract")
     p.add_argument("source", help="PFN-PIC's dataset/ folder (en.train.jsonl, image_file/)")
     p.add_argument("--out", required=True)

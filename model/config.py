@@ -18,7 +18,7 @@ class ModelConfig:
     lstm_layers: int = 2  # paper: 3
     lab_channels: int = 8  # paper: [1x1024x6] x 4 conv layers
     tab_hidden: int = 256  # paper: [2048] x 5 FC layers
-    ncab_channels: int = 64  # paper: [10x10x512] x 3 conv layers
+    ncab_channels: int = 32  # paper: [10x10x512] x 3 conv layers; 32 keeps an epoch in minutes
     mlp_hidden: int = 256  # paper: [1024] x 3 with batch norm + ReLU
     mlp_layers: int = 2  # paper: 3
     embed_dim: int = 128  # joint space where the cosine similarity is taken

@@ -225,3 +225,17 @@ def test_explain_writes_attention_pictures(tiny, sets, tmp_path):
     assert len(pics) == 3
     with Image.open(pics[0]) as im:
         assert im.width >= 480 and im.height > im.width * 120 / 160  # picture plus the token strip
+
+
+def test_experiment_writes_paper_style_tables(tiny, tmp_path):
+    from model.cli import main as mtcm
+    out = tmp_path / "exp"
+    assert mtcm(["experiment", str(tiny), "--out", str(out), "--variants", "mtcm,full",
+                 "--seeds", "2", "--delta-c", "0,50", "--epochs", "1", "--quiet"]) == 0
+    rows = list(__import__("csv").DictReader(open(out / "results.csv")))
+    assert {(r["variant"], r["delta_c"]) for r in rows} == {("mtcm", "50"), ("full", "50"), ("full", "0")}
+    assert len(rows) == 6
+    md = (out / "tables.md").read_text()
+    assert "random choice" in md and "Table II" in md and "| 0 |" in md and "±" in md
+    n = [s for s in Dataset(tiny).instructions() if s["split"] == "test"]
+    assert all(int(r["n"]) == len(n) for r in rows)
