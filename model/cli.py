@@ -19,10 +19,12 @@ from scenegen.dataset import DatasetError
 def _train(args) -> int:
     from .config import TrainConfig, preset
     from .train import train
-    cfg = preset(args.preset, variant=args.variant)
+    cfg = preset(args.preset, variant=args.variant, norm=args.norm, dropout=args.dropout)
     tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
                        patience=args.patience, delta_c=args.delta_c)
     result = train(args.datasets, cfg, tcfg, args.out, progress=not args.quiet, resume=args.resume)
+    if int(__import__("os").environ.get("RANK", "0")) != 0:
+        return 0
     print(f"mtcm train: best val top-1 {result['best_val_top1']:.4f} after {result['epochs']} "
           f"epochs; checkpoints in {args.out}/best.pt and last.pt")
     return 0
@@ -95,6 +97,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=float, default=2e-4)
     p.add_argument("--patience", type=int, default=5)
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    p.add_argument("--norm", choices=["batch", "layer"], default="batch",
+                   help="batch (the paper) or layer (exact under torchrun)")
+    p.add_argument("--dropout", type=float, default=0.1)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(fn=_train)
     for name, fn in (("eval", _eval), ("predict", _predict)):

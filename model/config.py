@@ -23,12 +23,15 @@ class ModelConfig:
     mlp_layers: int = 2  # paper: 3
     embed_dim: int = 128  # joint space where the cosine similarity is taken
     n_source_slots: int = 9  # tl, tr, bl, br + up to 5 furniture pieces by left-to-right rank
+    norm: str = "batch"  # the paper's batch norm; "layer" makes multi-process training exact
     dropout: float = 0.1
     margin: float = 0.2  # triplet / hinge margin on cosine similarities
     weights: dict = field(default_factory=lambda: {"c": 1.0, "t": 1.0, "l": 1.0, "p": 1.0,
                                                    "src": 0.1})  # the paper's lambdas
 
     def __post_init__(self):
+        if self.norm not in ("batch", "layer"):
+            raise ValueError(f"norm must be batch or layer, got {self.norm!r}")
         if self.variant not in VARIANTS:
             raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {self.variant!r}")
 

@@ -7,6 +7,8 @@ margin (cosine distances), so each branch learns what separates the target from 
 """
 from __future__ import annotations
 
+import random
+
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
@@ -19,9 +21,11 @@ class MTCMLoss(nn.Module):
 
     @staticmethod
     def negatives(score: torch.Tensor, owner: torch.Tensor, target: torch.Tensor,
-                  generator: torch.Generator | None = None):
+                  seeds: list[int] | None = None):
         """Per sample: index of its target, its hardest negative j and a random negative k, all
-        among the candidates of the same sample (image).  Samples with one candidate get none."""
+        among the candidates of the same sample (image).  Samples with one candidate get none.
+        k is drawn from the sample's own seed, so it does not depend on how samples are split
+        over processes."""
         B = int(target.shape[0])
         pos, j, k, has = [], [], [], []
         for b in range(B):
@@ -33,7 +37,8 @@ class MTCMLoss(nn.Module):
                 j.append(t), k.append(t), has.append(False)
                 continue
             j.append(others[torch.argmax(score[others].detach())])
-            k.append(others[torch.randint(len(others), (1,), generator=generator)[0]])
+            seed = seeds[b] if seeds is not None else b
+            k.append(others[random.Random(seed).randrange(len(others))])
             has.append(True)
         dev = score.device
         return (torch.stack(pos), torch.stack(j), torch.stack(k),
@@ -69,8 +74,8 @@ class MTCMLoss(nn.Module):
     def loss_src(self, out, pos, source):
         return F.cross_entropy(out["source_logits"][pos], source)
 
-    def forward(self, out, owner, target, source, generator=None) -> dict[str, torch.Tensor]:
-        pos, j, k, has = self.negatives(out["score"], owner, target, generator)
+    def forward(self, out, owner, target, source, seeds=None) -> dict[str, torch.Tensor]:
+        pos, j, k, has = self.negatives(out["score"], owner, target, seeds)
         has = has.float()
         losses = {"p": self.loss_p(out, pos, j, k, has),
                   "l": self.loss_l(out, pos, j, k, has, owner),

@@ -17,10 +17,14 @@ import torch.nn.functional as F
 from .config import ModelConfig
 
 
-def mlp(d_in: int, hidden: int, layers: int, d_out: int, dropout: float) -> nn.Sequential:
+def mlp(d_in: int, hidden: int, layers: int, d_out: int, dropout: float,
+        norm: str = "batch") -> nn.Sequential:
+    """Linear + norm + ReLU blocks.  Batch norm's statistics are per process under DDP on CPU
+    (SyncBatchNorm needs GPUs), so "layer" is offered for exact multi-process training."""
     mods, d = [], d_in
     for _ in range(layers):
-        mods += [nn.Linear(d, hidden), nn.BatchNorm1d(hidden), nn.ReLU(), nn.Dropout(dropout)]
+        nrm = nn.BatchNorm1d(hidden) if norm == "batch" else nn.LayerNorm(hidden)
+        mods += [nn.Linear(d, hidden), nrm, nn.ReLU(), nn.Dropout(dropout)]
         d = hidden
     mods.append(nn.Linear(d, d_out))
     return nn.Sequential(*mods)
@@ -97,10 +101,12 @@ class MTCMAB(nn.Module):
         self.tab = TAB(cfg.target_dim, cfg.tab_hidden, v in ("lab+tab", "full"))
         self.ncab = NCAB(cfg.context_channels, cfg.ncab_channels, v == "full")
         d_vis = cfg.target_dim + cfg.ncab_channels + cfg.relation_dim
-        self.visual = mlp(d_vis, cfg.mlp_hidden, cfg.mlp_layers, cfg.embed_dim, cfg.dropout)
+        self.visual = mlp(d_vis, cfg.mlp_hidden, cfg.mlp_layers, cfg.embed_dim, cfg.dropout,
+                          cfg.norm)
         self.linguistic = mlp(self.lab.dim, cfg.mlp_hidden, cfg.mlp_layers, cfg.embed_dim,
-                              cfg.dropout)
-        self.source = mlp(2 * cfg.embed_dim, cfg.mlp_hidden, 1, cfg.n_source_slots, cfg.dropout)
+                              cfg.dropout, cfg.norm)
+        self.source = mlp(2 * cfg.embed_dim, cfg.mlp_hidden, 1, cfg.n_source_slots, cfg.dropout,
+                          cfg.norm)
         # Branch projections into the joint space, for the branch hinge losses.
         self.proj_l = nn.Linear(self.lab.dim, cfg.embed_dim)
         self.proj_t = nn.Linear(cfg.target_dim, cfg.embed_dim)

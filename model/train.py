@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import random
 from collections import Counter, defaultdict
 from dataclasses import asdict
@@ -93,6 +94,7 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
         raise ValueError("no training samples: the datasets have no train-split instructions "
                          "(run `scenegen instruct` or import PFN-PIC)")
     model, criterion = build(cfg)
+    world, rank = distributed()
     opt = torch.optim.Adam(model.parameters(), lr=tcfg.lr, betas=tcfg.betas)
     start, best, history, stale = 0, -1.0, [], 0
     if resume and (out / "last.pt").exists():
@@ -102,6 +104,10 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
         start, best, history, stale = ck["epoch"] + 1, ck["best"], ck["history"], ck["stale"]
         gen.set_state(ck["generator"])
         torch.set_rng_state(ck["torch_rng"])
+    net = model
+    if world > 1:  # DDP averages gradients over processes after each backward
+        net = torch.nn.parallel.DistributedDataParallel(model)
+    progress = progress and rank == 0
     for epoch in range(start, tcfg.epochs):
         model.train()
         order = torch.randperm(len(train_s), generator=gen).tolist()
@@ -109,14 +115,18 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
         bar = tqdm(range(0, len(order), tcfg.batch_size), desc=f"epoch {epoch + 1}/{tcfg.epochs}",
                    disable=not progress, leave=False)
         for i in bar:
-            chunk = [train_s[j] for j in order[i:i + tcfg.batch_size]]
-            if len(chunk) < 2:
-                continue  # batch norm needs two samples
+            positions = list(range(i, min(i + tcfg.batch_size, len(order))))
+            if len(positions) < 2 * world:
+                continue  # batch norm needs two samples in every process
+            mine = positions[rank::world]  # this process's share of the global batch
+            chunk = [train_s[order[q]] for q in mine]
             batch = collate(chunk, sets)
-            losses = criterion(forward(model, batch), batch["owner"], batch["target"],
-                               batch["source"], gen)
+            seeds = [tcfg.seed * 1_000_003 + epoch * 100_003 + q for q in mine]
+            losses = criterion(forward(net, batch), batch["owner"], batch["target"],
+                               batch["source"], seeds)
             opt.zero_grad()
-            losses["total"].backward()
+            # Scaled so that DDP's average over processes is the global batch's mean gradient.
+            (losses["total"] * (len(mine) * world / len(positions))).backward()
             opt.step()
             totals.update({k: v.item() * len(chunk) for k, v in losses.items()})
             bar.set_postfix(loss=f"{losses['total'].item():.3f}")
@@ -129,11 +139,23 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
         stale = 0 if val["top1"] > best else stale + 1
         if val["top1"] > best:
             best = val["top1"]
-            save(out / "best.pt", model, cfg, tcfg, roots, epoch, best, history)
-        save(out / "last.pt", model, cfg, tcfg, roots, epoch, best, history, opt, stale, gen)
+            if rank == 0:
+                save(out / "best.pt", model, cfg, tcfg, roots, epoch, best, history)
+        if rank == 0:
+            save(out / "last.pt", model, cfg, tcfg, roots, epoch, best, history, opt, stale, gen)
         if stale >= tcfg.patience:
             break
     return {"best_val_top1": best, "epochs": len(history), "history": history}
+
+
+def distributed() -> tuple[int, int]:
+    """(world size, rank); under torchrun, joins the gloo process group (CPU)."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1 and not torch.distributed.is_initialized():
+        torch.distributed.init_process_group("gloo")
+    if world > 1:
+        return torch.distributed.get_world_size(), torch.distributed.get_rank()
+    return 1, 0
 
 
 def save(path, model, cfg, tcfg, roots, epoch, best, history, opt=None, stale=0, gen=None):

@@ -97,7 +97,7 @@ def test_losses_and_same_image_negatives(sets):
 
 
 def test_tiny_dataset_overfits(sets):
-    gen = seed_everything(0)
+    seed_everything(0)
     samples = sets[0].samples("train")[:12]
     model, crit = build(ModelConfig())
     opt = torch.optim.Adam(model.parameters(), lr=1e-3)
@@ -105,7 +105,8 @@ def test_tiny_dataset_overfits(sets):
     for step in range(100):
         model.train()
         b = collate(samples, sets)
-        loss = crit(forward(model, b), b["owner"], b["target"], b["source"], gen)["total"]
+        loss = crit(forward(model, b), b["owner"], b["target"], b["source"],
+                    [step * 100 + i for i in range(len(samples))])["total"]
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -239,3 +240,26 @@ def test_experiment_writes_paper_style_tables(tiny, tmp_path):
     assert "random choice" in md and "Table II" in md and "| 0 |" in md and "±" in md
     n = [s for s in Dataset(tiny).instructions() if s["split"] == "test"]
     assert all(int(r["n"]) == len(n) for r in rows)
+
+
+def test_two_process_torchrun_equals_one_process(tiny, tmp_path):
+    """DDP over gloo: 2 processes on half batches reach the same accuracy as 1 process."""
+    import subprocess
+    import sys
+    from pathlib import Path
+    torchrun = Path(sys.executable).with_name("torchrun")
+    common = [str(tiny), "--epochs", "3", "--batch-size", "16", "--norm", "layer",
+              "--dropout", "0", "--quiet", "--seed", "1"]
+    one = subprocess.run([sys.executable, "-m", "model", "train", *common, "--out",
+                          str(tmp_path / "one")], capture_output=True, text=True, timeout=600)
+    assert one.returncode == 0, one.stderr[-2000:]
+    two = subprocess.run([str(torchrun), "--nproc-per-node", "2", "--master-port", "29517",
+                          "-m", "model", "train", *common, "--out", str(tmp_path / "two")],
+                         capture_output=True, text=True, timeout=600)
+    assert two.returncode == 0, two.stderr[-2000:]
+    h1 = torch.load(tmp_path / "one" / "last.pt", weights_only=False)["history"]
+    h2 = torch.load(tmp_path / "two" / "last.pt", weights_only=False)["history"]
+    assert [h["val_top1"] for h in h1] == [h["val_top1"] for h in h2]
+    w1 = torch.load(tmp_path / "one" / "last.pt", weights_only=False)["model"]
+    w2 = torch.load(tmp_path / "two" / "last.pt", weights_only=False)["model"]
+    assert max(float((w1[k].float() - w2[k].float()).abs().max()) for k in w1) < 1e-4
