@@ -1,0 +1,96 @@
+"""MTCM-AB on these CPUs: feature extraction, training throughput and epoch time on a 300-scene
+dataset (full against the mtcm baseline in the same run), and inference latency for one
+instruction against a 40-candidate scene, cold (with feature extraction) and warm.
+
+    python benchmarks/bench_model.py [--dataset DIR]   # default: makes 300 boxes scenes first
+
+The accuracy protocol (>= 1,000 scenes, 4 variants x 5 seeds) is `mtcm experiment`; see README.
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from model.config import ModelConfig, TrainConfig
+from model.data import FeatureSet
+from model.features import FeatureStore
+from model.predictor import Predictor
+from model.train import train
+from scenegen.dataset import Dataset
+
+BIN = Path(sys.executable).parent
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--dataset", help="a dataset with instructions (default: make 300 scenes)")
+    args = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="bench-model-"))
+    try:
+        root = Path(args.dataset) if args.dataset else tmp / "d300"
+        if not args.dataset:
+            print("making 300 boxes scenes with 3 instructions per target ...", flush=True)
+            subprocess.run([str(BIN / "scenegen"), "--scenes", "300", "--out", str(root),
+                            "--instructions", "3", "--quiet"], check=True, stdout=subprocess.DEVNULL)
+        ds = Dataset(root)
+        n_cand = sum(len(s["objects"]) for s in ds.scenes())
+        n_ins = len(ds.instructions())
+        cache = tmp / "cache"
+        t = time.perf_counter()
+        store = FeatureStore(root, 50, cache_dir=cache, progress=False)
+        fs = FeatureSet(store)
+        extract = time.perf_counter() - t
+        print(f"\nfeatures: {n_cand} candidates (2 crops each) and {n_ins} instructions in "
+              f"{extract:.1f} s ({n_cand / extract:.0f} candidates/s incl. text)")
+        n_train = len(fs.samples("train"))
+        rows = []
+        for variant in ("mtcm", "full"):
+            t = time.perf_counter()
+            train([root], ModelConfig(variant=variant), TrainConfig(epochs=1), tmp / variant,
+                  progress=False, sets=[fs])
+            secs = time.perf_counter() - t
+            rows.append((variant, secs, n_train / secs))
+        print(f"\ntraining, one epoch of {n_train} samples (batch 32, cpu preset, 2 cores):")
+        print(f"  {'variant':<8}{'seconds':>9}{'samples/s':>11}")
+        for v, secs, rate in rows:
+            print(f"  {v:<8}{secs:>9.1f}{rate:>11.1f}")
+        print(f"  full = {rows[1][2] / rows[0][2]:.2f} x the mtcm baseline's throughput")
+
+        scene = max(ds.scenes(), key=lambda s: len(s["objects"]))
+        boxes = [o["bbox"] for o in scene["objects"]]
+        rng = np.random.default_rng(0)
+        while len(boxes) < 40:  # pad to exactly 40 candidates with jittered copies
+            x, y, w, h = boxes[int(rng.integers(len(boxes)))]
+            boxes.append([max(0, x + int(rng.integers(-5, 6))), max(0, y + int(rng.integers(-5, 6))), w, h])
+        boxes = boxes[:40]
+        pred = Predictor.from_checkpoint(tmp / "full" / "best.pt")
+        texts = [i["text"] for i in ds.instructions()[:21]]
+        image = ds.image_path(scene)
+        t = time.perf_counter()
+        pred.predict(image, boxes, texts[0])
+        cold = time.perf_counter() - t
+        warm = []
+        for text in texts[1:]:
+            t = time.perf_counter()
+            pred.predict(image, boxes, text)
+            warm.append(time.perf_counter() - t)
+        w50 = statistics.median(warm)
+        print(f"\ninference, 1 instruction x 40 candidates: cold {1000 * cold:.0f} ms (with feature "
+              f"extraction), warm median {1000 * w50:.1f} ms, warm max {1000 * max(warm):.1f} ms")
+        ok = w50 < 0.050
+        print(f"\ntarget: [{'ok' if ok else 'MISSED'}] warm 40-candidate prediction under 50 ms")
+        return 0 if ok else 1
+    finally:
+        shutil.rmtree(tmp)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
