@@ -1,7 +1,7 @@
 """Layout registry.  A layout is one module that registers a ``build(cid, rng, cfg) -> Stage``.
 
 Adding a layout takes one file: write ``scenegen/layouts/<name>.py`` with a function decorated by
-``@register("<name>")`` and import it below.
+``@register("<name>")``; every module of this package is imported below.
 """
 from __future__ import annotations
 
@@ -26,6 +26,14 @@ def get_layout(name: str) -> Callable:
         raise KeyError(f"unknown layout {name!r}; known: {', '.join(LAYOUTS)}") from None
 
 
-from . import boxes, room, mixed  # noqa: E402,F401  (registration side effects)
+def _import_all() -> None:
+    import importlib
+    import pkgutil
+    for mod in sorted(m.name for m in pkgutil.iter_modules(__path__)):
+        if mod != "base":
+            importlib.import_module(f"{__name__}.{mod}")
+
+
+_import_all()  # registration side effects; boxes before mixed and room, alphabetically
 
 __all__ = ["LAYOUTS", "register", "get_layout", "Source", "Stage", "Surface"]
