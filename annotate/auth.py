@@ -4,7 +4,7 @@ from __future__ import annotations
 import functools
 import secrets
 
-from flask import (Blueprint, abort, g, redirect, render_template, request, session, url_for)
+from flask import (Blueprint, g, redirect, render_template, request, session, url_for)
 from werkzeug.security import check_password_hash, generate_password_hash
 
 from .db import get_db, immediate, iso_now
@@ -140,9 +140,3 @@ def login():
 def logout():
     session.clear()
     return redirect(url_for("auth.join"))
-
-
-def current_user_id() -> int:
-    if g.user is None:
-        abort(401)
-    return g.user["id"]

@@ -34,10 +34,6 @@ class TextEncoder:
         self.max_tokens = max_tokens
         self.dim = self.model.config.hidden_size
 
-    @property
-    def key(self) -> str:
-        return f"text:{Path(self.path).name}:{_folder_digest(self.path)}:{self.max_tokens}"
-
     @torch.no_grad()
     def encode(self, texts: list[str]) -> list[np.ndarray]:
         """Sub-word embeddings (T_i, dim) per text, float16."""
@@ -73,10 +69,6 @@ class VisionEncoder:
         else:
             raise ValueError(f"backbone must be efficientnet-lite0 or resnet50, got {backbone!r}")
         self.net.eval()
-
-    @property
-    def key(self) -> str:
-        return f"vision:{self.backbone}:{_file_digest(self.weights)}"
 
     def _tensor(self, crops: list[Image.Image], px: int) -> torch.Tensor:
         arr = np.stack([np.asarray(c.convert("RGB").resize((px, px), Image.BILINEAR), np.float32)

@@ -17,7 +17,7 @@ from scenegen.dataset import Dataset
 
 from .data import collate
 from .features import context_box
-from .train import forward, load_checkpoint, load_sets
+from .train import load_checkpoint, load_sets
 
 HEAT = np.array([255, 40, 40], dtype=np.float32)
 

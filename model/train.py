@@ -1,7 +1,6 @@
 """Training, evaluation and prediction for MTCM-AB on cached features."""
 from __future__ import annotations
 
-import json
 import os
 import random
 from collections import Counter, defaultdict
@@ -199,7 +198,3 @@ def predict(checkpoint, root, run: str, split: str | None = "test", progress: bo
                                    for o, v in zip(objs, scores)}})
     Dataset(root).write_predictions(run, records)
     return Path(root) / "predictions" / f"{run}.jsonl"
-
-
-def dump(obj) -> str:
-    return json.dumps(obj, indent=2, sort_keys=True)

@@ -1,13 +1,13 @@
 """Generator settings: one typed dataclass, loadable from TOML or YAML, strictly checked."""
 from __future__ import annotations
 
-import dataclasses
+
 import difflib
 import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from fractions import Fraction
 from pathlib import Path
-from typing import Any
+
 
 
 class ConfigError(ValueError):
@@ -39,8 +39,6 @@ class GenConfig:
     def to_dict(self) -> dict:
         return {f.name: _plain(getattr(self, f.name)) for f in fields(self)}
 
-    def replace(self, **changes: Any) -> "GenConfig":
-        return dataclasses.replace(self, **changes)
 
 
 @dataclass(frozen=True)
@@ -52,7 +50,6 @@ class RunOptions:
     shard: tuple[int, int] | None = None  # (k, n): scenes with index % n == k
     previews: bool = False
     name: str | None = None  # dataset name in the manifest; defaults to the folder name
-    extra: dict = field(default_factory=dict)
 
 
 def _plain(v):

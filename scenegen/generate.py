@@ -218,10 +218,4 @@ def _records(todo: list[int], cfg: GenConfig, out: Path, workers: int, previews:
         pool.join()
 
 
-def load_dataset_or_fail(path: str | os.PathLike) -> Dataset:
-    ds = Dataset(path)
-    ds.manifest  # raises DatasetError with the file named
-    return ds
-
-
 __all__ = ["generate", "build_manifest", "Summary", "SceneFailed", "DatasetError"]

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import pytest
 
-from conftest import SMALL
 
 from scenegen.config import ConfigError, GenConfig, build, load_file
 from scenegen.dataset import Dataset
