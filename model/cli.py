@@ -21,7 +21,7 @@ def _train(args) -> int:
     from .train import train
     cfg = preset(args.preset, variant=args.variant, norm=args.norm, dropout=args.dropout)
     tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
-                       patience=args.patience, delta_c=args.delta_c)
+                       patience=args.patience, delta_c=args.delta_c, float64=args.float64)
     result = train(args.datasets, cfg, tcfg, args.out, progress=not args.quiet, resume=args.resume)
     if int(__import__("os").environ.get("RANK", "0")) != 0:
         return 0
@@ -100,6 +100,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--norm", choices=["batch", "layer"], default="batch",
                    help="batch (the paper) or layer (exact under torchrun)")
     p.add_argument("--dropout", type=float, default=0.1)
+    p.add_argument("--float64", action="store_true",
+                   help="train in double precision (for exact 1- vs N-process comparisons)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(fn=_train)
     for name, fn in (("eval", _eval), ("predict", _predict)):

@@ -62,3 +62,4 @@ class TrainConfig:
     seed: int = 0
     patience: int = 5  # early stopping on validation top-1
     delta_c: int = 50  # context growth in pixels (paper's best on PFN-PIC)
+    float64: bool = False  # double precision: only for exact 1- vs N-process comparisons

@@ -28,8 +28,9 @@ def seed_everything(seed: int) -> torch.Generator:
 
 
 def forward(model, batch):
-    return model(batch["tokens"], batch["lengths"], batch["f_t"], batch["f_c"], batch["x_r"],
-                 batch["owner"])
+    dtype = next(model.parameters()).dtype  # features are float32; a float64 model casts them
+    return model(batch["tokens"].to(dtype), batch["lengths"], batch["f_t"].to(dtype),
+                 batch["f_c"].to(dtype), batch["x_r"].to(dtype), batch["owner"])
 
 
 @torch.no_grad()
@@ -85,14 +86,18 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
     the best checkpoint (``best.pt``) and the last (``last.pt``, for resume)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    gen = seed_everything(tcfg.seed)
     sets = sets or load_sets(roots, tcfg.delta_c, progress)
+    # Seed after the features: building a cache loads encoders, which draws from torch's RNG,
+    # and a run must not depend on whether its features were cached already.
+    gen = seed_everything(tcfg.seed)
     train_s = [s for fs in sets for s in fs.samples("train")]
     val_s = [s for fs in sets for s in fs.samples("val")] or train_s
     if not train_s:
         raise ValueError("no training samples: the datasets have no train-split instructions "
                          "(run `scenegen instruct` or import PFN-PIC)")
     model, criterion = build(cfg)
+    if tcfg.float64:
+        model.double()
     world, rank = distributed()
     opt = torch.optim.Adam(model.parameters(), lr=tcfg.lr, betas=tcfg.betas)
     start, best, history, stale = 0, -1.0, [], 0

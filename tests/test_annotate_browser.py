@@ -16,6 +16,7 @@ from annotate import create_app
 from scenegen.dataset import Dataset
 
 ARTIFACTS = Path(__file__).parent / "artifacts"
+expect.set_options(timeout=15_000)  # a busy 2-core CI machine can be slow to paint
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
         "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"]

@@ -243,17 +243,26 @@ def test_experiment_writes_paper_style_tables(tiny, tmp_path):
 
 
 def test_two_process_torchrun_equals_one_process(tiny, tmp_path):
-    """DDP over gloo: 2 processes on half batches reach the same accuracy as 1 process."""
+    """DDP over gloo: 2 processes on half batches reach the same accuracy as 1 process.
+
+    In float32 the two runs differ by rounding (the gradient sums are ordered differently) and
+    Adam lets that grow, which flips near-tied decisions of an untrained model; float64 keeps
+    the difference at rounding level, so the comparison can be exact."""
     import subprocess
     import sys
     from pathlib import Path
     torchrun = Path(sys.executable).with_name("torchrun")
     common = [str(tiny), "--epochs", "3", "--batch-size", "16", "--norm", "layer",
-              "--dropout", "0", "--quiet", "--seed", "1"]
+              "--dropout", "0", "--quiet", "--seed", "1", "--float64"]
     one = subprocess.run([sys.executable, "-m", "model", "train", *common, "--out",
                           str(tmp_path / "one")], capture_output=True, text=True, timeout=600)
     assert one.returncode == 0, one.stderr[-2000:]
-    two = subprocess.run([str(torchrun), "--nproc-per-node", "2", "--master-port", "29517",
+    import socket
+    with socket.socket() as sock:  # a free port for the rendezvous, not a fixed one
+        sock.bind(("127.0.0.1", 0))
+        port = str(sock.getsockname()[1])
+    two = subprocess.run([str(torchrun), "--nproc-per-node", "2", "--master-addr", "127.0.0.1",
+                          "--master-port", port,
                           "-m", "model", "train", *common, "--out", str(tmp_path / "two")],
                          capture_output=True, text=True, timeout=600)
     assert two.returncode == 0, two.stderr[-2000:]
@@ -262,4 +271,4 @@ def test_two_process_torchrun_equals_one_process(tiny, tmp_path):
     assert [h["val_top1"] for h in h1] == [h["val_top1"] for h in h2]
     w1 = torch.load(tmp_path / "one" / "last.pt", weights_only=False)["model"]
     w2 = torch.load(tmp_path / "two" / "last.pt", weights_only=False)["model"]
-    assert max(float((w1[k].float() - w2[k].float()).abs().max()) for k in w1) < 1e-4
+    assert max(float((w1[k] - w2[k]).abs().max()) for k in w1) < 1e-9
