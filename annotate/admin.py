@@ -34,7 +34,8 @@ def dashboard():
     return render_template(
         "admin/dashboard.html", annotators=progress.annotator_progress(db),
         coverage=progress.target_coverage(db, cfg["K_PER_TARGET"]), k=cfg["K_PER_TARGET"],
-        skipped=progress.skipped(db), subjects=progress.subject_accuracy(db),
+        skipped=progress.skipped(db), targets=progress.per_target(db),
+        subjects=progress.subject_accuracy(db),
         agreement=progress.agreement(db), flagged=flagged, invites=invites,
         study=current_study(db), recent=instruction_records(db, cfg)[-20:],
         dataset=view.ds.manifest["name"])

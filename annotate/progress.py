@@ -20,6 +20,15 @@ def target_coverage(db, k: int) -> dict:
     return {n: counts.get(n, 0) for n in range(k + 1)}
 
 
+def per_target(db, limit: int = 200) -> list[dict]:
+    """Each target's finished, open and skipped assignments (least covered first)."""
+    return [dict(r) for r in db.execute(
+        "SELECT t.scene_id, t.object_id, SUM(a.status = 'done') AS done, "
+        "SUM(a.status = 'reserved') AS open, SUM(a.status = 'skipped') AS skipped "
+        "FROM targets t LEFT JOIN assignments a ON a.target_id = t.id GROUP BY t.id "
+        "ORDER BY done, t.order_key LIMIT ?", (limit,))]
+
+
 def skipped(db) -> list[dict]:
     return [dict(r) for r in db.execute(
         "SELECT t.scene_id, t.object_id, a.skip_reason, a.skip_note, u.name FROM assignments a "

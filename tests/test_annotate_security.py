@@ -85,7 +85,8 @@ def test_admin_routes_are_closed(client, actions):
     r = client.post("/login", data={"username": "admin", "password": "nope"})
     assert r.status_code == 401 and b"wrong user name or password" in r.data
     admin = actions.admin()
-    assert admin.get("/admin/").status_code == 200
+    page = admin.get("/admin/")
+    assert page.status_code == 200 and b'id="targets"' in page.data  # per-target progress
     assert admin.get("/admin/thumb/s000000/o999.png").status_code == 404
     r = admin.post("/admin/invites", data={"kind": "robot"})
     assert r.status_code == 400 and b"invite kind must be" in r.data
