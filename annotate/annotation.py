@@ -18,8 +18,8 @@ SKIP_REASONS = {"ambiguous": "the object cannot be described unambiguously",
                 "broken_image": "the image is broken"}
 
 
-def _active(now: str) -> str:
-    return f"(a.status = 'done' OR (a.status = 'reserved' AND a.expires_at > '{now}'))"
+# An assignment holds a slot while it is done or reserved and not expired (bind :now).
+ACTIVE = "(a.status = 'done' OR (a.status = 'reserved' AND a.expires_at > :now))"
 
 
 def next_assignment(db, user_id: int, k: int, reservation_s: float, quota: int) -> dict | None:
@@ -39,12 +39,12 @@ def next_assignment(db, user_id: int, k: int, reservation_s: float, quota: int) 
         target = db.execute(
             f"""SELECT t.id FROM targets t
                 WHERE NOT EXISTS (SELECT 1 FROM assignments a WHERE a.target_id = t.id
-                                  AND a.user_id = ?)
+                                  AND a.user_id = :user)
                   AND (SELECT COUNT(*) FROM assignments a WHERE a.target_id = t.id
-                       AND {_active(now)}) < ?
+                       AND {ACTIVE}) < :k
                 ORDER BY (SELECT COUNT(*) FROM assignments a WHERE a.target_id = t.id
-                          AND {_active(now)}) DESC, t.order_key
-                LIMIT 1""", (user_id, k)).fetchone()
+                          AND {ACTIVE}) DESC, t.order_key
+                LIMIT 1""", {"user": user_id, "k": k, "now": now}).fetchone()
         if target is None:
             return None
         cur = db.execute("INSERT INTO assignments (target_id, user_id, status, reserved_at, "
@@ -72,8 +72,9 @@ def _still_yours(db, row, k: int) -> None:
     now = iso_now()
     if row["expires_at"] > now:
         return
-    taken = db.execute(f"SELECT COUNT(*) FROM assignments a WHERE a.target_id = ? AND a.id != ? "
-                       f"AND {_active(now)}", (row["target_id"], row["id"])).fetchone()[0]
+    taken = db.execute(f"SELECT COUNT(*) FROM assignments a WHERE a.target_id = :target AND "
+                       f"a.id != :id AND {ACTIVE}",
+                       {"target": row["target_id"], "id": row["id"], "now": now}).fetchone()[0]
     if taken >= k:
         raise ApiError(409, "this task expired and others have finished it: take the next one")
 
