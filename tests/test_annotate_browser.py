@@ -83,19 +83,15 @@ def test_annotator_writes_with_ctrl_enter_and_skips(server, browser):
     page.close()
 
 
-def _target_box(act, ds, idx, page=None):
+def click_target(page, act, ds, idx):
+    """Click the centre of trial idx's target, once the trial is painted."""
     row = act.db().execute("SELECT scene_id, target_id FROM trial_items WHERE idx = ? "
                            "ORDER BY rowid DESC LIMIT 1", (idx,)).fetchone()
     scene = Dataset(ds).scene_index()[row["scene_id"]]
-    return next(o["bbox"] for o in scene["objects"] if o["object_id"] == row["target_id"]), scene
-
-
-def _click_object(page, bbox, scene, idx):
-    img = page.locator("#scene")
+    x, y, w, h = next(o["bbox"] for o in scene["objects"] if o["object_id"] == row["target_id"])
     page.wait_for_selector(f'#scene[data-ready="{idx}"]')
-    box = img.bounding_box()
+    box = page.locator("#scene").bounding_box()
     sx, sy = box["width"] / scene["width"], box["height"] / scene["height"]
-    x, y, w, h = bbox
     page.mouse.click(box["x"] + (x + w / 2) * sx, box["y"] + (y + h / 2) * sy)
 
 
@@ -110,21 +106,18 @@ def test_subject_practice_trials_reload_and_debrief(server, browser):
     shot(page, "trial-1-consent")
     page.click("#consent")
     expect(page.locator("#progress")).to_have_text("practice 1 of 1")
-    bbox, scene = _target_box(act, ds, 0)
-    _click_object(page, bbox, scene, 0)
+    click_target(page, act, ds, 0)
     expect(page.locator("#feedback")).to_have_text("Correct!")
     shot(page, "trial-2-practice-feedback")
     page.click("#continue")
     expect(page.locator("#progress")).to_have_text("trial 1 of 3")
-    bbox, scene = _target_box(act, ds, 1)
-    _click_object(page, bbox, scene, 1)
+    click_target(page, act, ds, 1)
     expect(page.locator("#progress")).to_have_text("trial 2 of 3")
     page.reload()  # mid-study: the server says where to go on
     expect(page.locator("#progress")).to_have_text("trial 2 of 3")
     shot(page, "trial-3-resumed")
     for idx in (2, 3):
-        bbox, scene = _target_box(act, ds, idx)
-        _click_object(page, bbox, scene, idx)
+        click_target(page, act, ds, idx)
         if idx == 2:
             expect(page.locator("#progress")).to_have_text("trial 3 of 3")
     expect(page.locator("#score")).to_have_text("You found 3 of 3 objects.")

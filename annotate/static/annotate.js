@@ -16,21 +16,16 @@ async function next() {
   $('text').focus();
 }
 
-async function submit() {
+// Submit and skip both finish the current task, then load the next one.
+async function finish(path, fields) {
   if (!current) return;
   try {
-    await api('/api/annotate/submit', {assignment_id: current.assignment_id, text: $('text').value});
+    await api(path, {assignment_id: current.assignment_id, ...fields});
     await next();
   } catch (e) { $('message').textContent = e.message; }
 }
-
-async function skip() {
-  if (!current) return;
-  try {
-    await api('/api/annotate/skip', {assignment_id: current.assignment_id, reason: $('skip-reason').value});
-    await next();
-  } catch (e) { $('message').textContent = e.message; }
-}
+const submit = () => finish('/api/annotate/submit', {text: $('text').value});
+const skip = () => finish('/api/annotate/skip', {reason: $('skip-reason').value});
 
 $('submit').addEventListener('click', submit);
 $('skip').addEventListener('click', skip);
