@@ -5,6 +5,7 @@
     annotate create-admin DATASET --username NAME [--db PATH]   (password on stdin or prompted)
     annotate invite DATASET --kind annotator|subject [--uses N --label L]
     annotate study DATASET [--split val --origin any --trials 200 --practice 5 --catch 10 --seed 0]
+    annotate study DATASET --items DATASET/studies/NAME.json [--catch 10]   (a `study sample`)
 """
 from __future__ import annotations
 
@@ -75,6 +76,14 @@ def cmd_study(args) -> int:
     from .study import create_study
     app = _app(args)
     view = app.extensions["fetchlab_dataset"]
+    if args.items:
+        from study.samplefile import read_sample
+        from .study import create_study_from_sample
+        sample = read_sample(args.items)
+        sid = _with_db(app, lambda db: create_study_from_sample(db, view, sample, args.catch))
+        print(f"annotate: study {sid} ({sample['name']}) is open: {len(sample['items'])} trials "
+              f"and {len(sample['practice'])} practice from {args.items}")
+        return 0
     sid = _with_db(app, lambda db: create_study(db, view, args.name, args.split, args.origin,
                                                 args.trials, args.practice, args.catch, args.seed))
     print(f"annotate: study {sid} ({args.name}) is open: {args.trials} trials from {args.split}")
@@ -113,6 +122,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--practice", type=int, default=5)
     p.add_argument("--catch", type=int, default=10)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--items", help="a `study sample` file: its items, practice, split and seed "
+                                    "replace --trials/--practice/--split/--seed")
     return ap
 
 

@@ -52,7 +52,27 @@ def create_study(db, view: DatasetView, name: str, split: str, origin: str, n_tr
                          f"needs {n_trials} trials + {n_practice} practice")
     rng = np.random.default_rng([seed, 0x57D])
     chosen = [eligible[i] for i in rng.permutation(len(eligible))[: n_trials + n_practice]]
-    practice, items = chosen[:n_practice], chosen[n_practice:]
+    return _insert_study(db, pool, name, split, origin, chosen[n_practice:], chosen[:n_practice],
+                         n_catch, seed)
+
+
+def create_study_from_sample(db, view: DatasetView, sample: dict, n_catch: int) -> int:
+    """Open a study on the items of a ``study sample`` file (``study.samplefile``)."""
+    pool = instruction_pool(db, view)
+    unknown = [i for i in sample["items"] + sample["practice"]
+               if i not in pool or pool[i]["scene_id"] not in view.scenes]
+    if unknown:
+        raise ValueError(f"the sample names {len(unknown)} instructions this dataset lacks, "
+                         f"e.g. {', '.join(unknown[:3])}")
+    if not 0 <= n_catch <= len(sample["items"]):
+        raise ValueError(f"need 0 <= catch <= {len(sample['items'])} items, got {n_catch}")
+    return _insert_study(db, pool, sample["name"], sample["split"], sample.get("origin", "any"),
+                         list(sample["items"]), list(sample["practice"]), n_catch,
+                         int(sample["seed"]))
+
+
+def _insert_study(db, pool: dict, name: str, split: str, origin: str, items: list[str],
+                  practice: list[str], n_catch: int, seed: int) -> int:
     # Catch trials: items whose instruction is known to fit its target alone (resolver-checked).
     clear = [i for i in items if pool[i].get("unique") is True]
     catch = sorted(clear[:n_catch])
@@ -60,7 +80,7 @@ def create_study(db, view: DatasetView, name: str, split: str, origin: str, n_tr
         cur = db.execute("INSERT INTO studies (name, split, origin, n_trials, n_practice, n_catch,"
                          " seed, items_json, practice_json, catch_json, created_at) VALUES "
                          "(?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                         (name, split, origin, n_trials, n_practice, len(catch), seed,
+                         (name, split, origin, len(items), len(practice), len(catch), seed,
                           json.dumps(items), json.dumps(practice), json.dumps(catch), iso_now()))
     return cur.lastrowid
 

@@ -1,0 +1,78 @@
+"""Pictures of the items where humans and the model disagree: the scene with the true box
+(green), each object humans chose (blue, with how many chose it) and the model's choice (red,
+with how many runs chose it)."""
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+import pandas as pd
+from PIL import Image, ImageDraw
+
+from scenegen.preview import _font, _label
+
+TRUE, HUMAN, MODEL = (40, 220, 60), (60, 140, 255), (255, 50, 50)
+
+
+def disagreements(items: pd.DataFrame, limit: int = 24) -> pd.DataFrame:
+    """Items whose human majority and model majority differ in correctness, largest gap first
+    (ties on either side are not counted as disagreements)."""
+    both = items.dropna(subset=["human_majority", "model_majority"])
+    d = both[both["human_majority"].astype(bool) != both["model_majority"].astype(bool)]
+    gap = (d["human_acc"] - d["model_acc"]).abs()
+    return d.assign(gap=gap).sort_values(["gap", "instruction_id"],
+                                         ascending=[False, True]).head(limit)
+
+
+def draw_item(image: Image.Image, scene: dict, target_id: str, human: Counter, model: Counter,
+              text: str) -> Image.Image:
+    img = image.convert("RGB").copy()
+    scale = max(1, 480 // max(1, scene["height"]))
+    if scale > 1:  # small test images: enlarge so the labels stay readable
+        img = img.resize((img.width * scale, img.height * scale), Image.NEAREST)
+    draw = ImageDraw.Draw(img)
+    font = _font(max(11, img.height // 40))
+    objs = {o["object_id"]: o for o in scene["objects"]}
+
+    def box(oid, colour, width, inset):
+        x, y, w, h = (v * scale for v in objs[oid]["bbox"])
+        inset = max(inset, -((min(w, h) - 1) // 2))  # a tiny box is not turned inside out
+        draw.rectangle([x - inset, y - inset, x + w - 1 + inset, y + h - 1 + inset],
+                       outline=colour, width=width)
+        return x - inset, y - inset, y + h + inset
+
+    x, y, _ = box(target_id, TRUE, 4, 4)
+    _label(draw, (x, max(0, y - font.size - 4)), "true", TRUE, font)
+    for oid, n in human.items():
+        if oid in objs:
+            x, _, bottom = box(oid, HUMAN, 3, 1)
+            _label(draw, (x, bottom + 2), f"humans x{n}", HUMAN, font)
+    for oid, n in model.items():
+        if oid in objs:
+            x, _, bottom = box(oid, MODEL, 2, -3)
+            _label(draw, (x, bottom + 4 + font.size), f"model x{n}", MODEL, font)
+    _label(draw, (4, img.height - font.size - 6), text[:110], (255, 255, 255), font)
+    return img
+
+
+def write_gallery(inputs, items: pd.DataFrame, out: Path, limit: int = 24) -> list[dict]:
+    """PNGs under ``out`` and one record per picture for the report."""
+    out.mkdir(parents=True, exist_ok=True)
+    picks = disagreements(items, limit)
+    meta = inputs.items.set_index("instruction_id")
+    records = []
+    for iid in picks["instruction_id"]:
+        it = meta.loc[iid]
+        scene = inputs.scenes[it["scene_id"]]
+        human = Counter(inputs.trials.loc[inputs.trials["instruction_id"] == iid,
+                                          "chosen_target_id"].dropna())
+        model = Counter(inputs.predictions.loc[inputs.predictions["instruction_id"] == iid,
+                                               "predicted_target_id"])
+        with Image.open(inputs.root / scene["image"]) as im:
+            img = draw_item(im, scene, it["target_id"], human, model, it["text"])
+        path = out / f"{iid}.png"
+        img.save(path)
+        row = picks.set_index("instruction_id").loc[iid]
+        records.append({"instruction_id": iid, "text": it["text"], "path": path,
+                        "human_acc": float(row["human_acc"]), "model_acc": float(row["model_acc"])})
+    return records
