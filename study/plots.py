@@ -56,7 +56,9 @@ def per_tag(by_tag: pd.DataFrame, path: Path) -> Path:
         acc = df[f"{side}_accuracy"].to_numpy(dtype=float) * 100
         ax.bar(x + off, np.nan_to_num(acc), width=0.4, color=color, alpha=0.8, label=side,
                yerr=np.nan_to_num(_err(df, f"{side}_")), capsize=2)
-    ax.set_xticks(x, df["tags"], rotation=45, ha="right", fontsize=8)
+    n = df["human_n"].fillna(0).astype(int)
+    ax.set_xticks(x, [f"{t} (n={k})" for t, k in zip(df["tags"], n)], rotation=45, ha="right",
+                  fontsize=8)
     ax.set_ylabel("top-1 accuracy (%)")
     ax.set_ylim(0, 105)
     ax.legend(fontsize=8)

@@ -68,7 +68,7 @@ def study_ds(ann_dataset, tmp_path_factory):
         run = root / f"run{seed}"
         assert mtcm(["train", str(ds), "--out", str(run), "--epochs", "6", "--seed", str(seed),
                      "--quiet"]) == 0
-        assert mtcm(["predict", str(run / "best.pt"), str(ds), "--run", f"full-s{seed}",
+        assert mtcm(["predict", str(run / "last.pt"), str(ds), "--run", f"full-s{seed}",
                      "--split", "train", "--quiet"]) == 0
     return ds
 
