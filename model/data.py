@@ -68,3 +68,12 @@ def collate(samples: list[Sample], sets: list[FeatureSet]) -> dict[str, torch.Te
             "target": torch.tensor([s.target for s in samples]),  # (B,) index within the sample
             "source": torch.tensor([s.source for s in samples]),  # (B,)
             "slots": torch.tensor(slots)}  # (M,) source slot of every candidate
+
+
+def subset(batch: dict[str, torch.Tensor], keep: torch.Tensor) -> dict[str, torch.Tensor]:
+    """The batch restricted to the candidates ``keep`` (sorted indices); the per-sample entries
+    (tokens, lengths, target, source) are unchanged, so ``target`` must not be used on it."""
+    out = dict(batch)
+    for k in ("f_t", "f_c", "x_r", "owner", "slots"):
+        out[k] = batch[k][keep]  # (M', ...)
+    return out

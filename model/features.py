@@ -41,7 +41,9 @@ def context_box(bbox, delta_c: int, width: int, height: int) -> tuple[int, int, 
 
 
 def relation_vector(scene: dict, obj: dict) -> np.ndarray:
-    """Position in the image, relative to the source, and rank among the candidates (10,)."""
+    """Position in the image, relative to the source, and rank among the candidates: among all
+    of the image and among those in the same source, where "the leftmost ... in the bottom left
+    box" is decided (13,).  Only boxes are used, never the labels."""
     W, H = scene["width"], scene["height"]
     objs = scene["objects"]
     n = len(objs)
@@ -49,12 +51,17 @@ def relation_vector(scene: dict, obj: dict) -> np.ndarray:
     cx, cy = x + w / 2, y + h / 2
     src = next(s for s in scene["sources"] if s["source_id"] == obj["source_id"])
     sx, sy, sw, sh = src["bbox"]
-    centres = [(o["bbox"][0] + o["bbox"][2] / 2, o["bbox"][1] + o["bbox"][3] / 2,
-                o["bbox"][2] * o["bbox"][3]) for o in objs]
-    rank = [sum(c[i] < v for c in centres) / max(1, n - 1) for i, v in enumerate((cx, cy, w * h))]
+
+    def ranks(group):
+        keys = [(o["bbox"][0] + o["bbox"][2] / 2, o["bbox"][1] + o["bbox"][3] / 2,
+                 o["bbox"][2] * o["bbox"][3]) for o in group]
+        return [sum(k[i] < v for k in keys) / max(1, len(group) - 1)
+                for i, v in enumerate((cx, cy, w * h))]
+
+    in_source = [o for o in objs if o["source_id"] == obj["source_id"]]
     return np.array([cx / W, cy / H, w / W, h / H, (cx - sx - sw / 2) / max(1.0, sw),
-                     (cy - sy - sh / 2) / max(1.0, sh), *rank, np.log(n) / np.log(40)],
-                    dtype=np.float32)
+                     (cy - sy - sh / 2) / max(1.0, sh), *ranks(objs), np.log(n) / np.log(40),
+                     *ranks(in_source)], dtype=np.float32)
 
 
 def source_slot(scene: dict, source_id: str) -> int:

@@ -74,8 +74,10 @@ class MTCMLoss(nn.Module):
     def loss_src(self, out, pos, source):
         return F.cross_entropy(out["source_logits"][pos], source)
 
-    def forward(self, out, owner, target, source, seeds=None) -> dict[str, torch.Tensor]:
-        pos, j, k, has = self.negatives(out["score"], owner, target, seeds)
+    def forward(self, out, owner, target, source, seeds=None, pairs=None) -> dict[str, torch.Tensor]:
+        """``pairs`` = (pos, j, k, has) already mined (``train.mine_negatives``); else mined here."""
+        pos, j, k, has = pairs if pairs is not None else self.negatives(out["score"], owner,
+                                                                        target, seeds)
         has = has.float()
         losses = {"p": self.loss_p(out, pos, j, k, has),
                   "l": self.loss_l(out, pos, j, k, has, owner),

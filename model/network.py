@@ -100,6 +100,7 @@ class MTCMAB(nn.Module):
                        v in ("lab", "lab+tab", "full"))
         self.tab = TAB(cfg.target_dim, cfg.tab_hidden, v in ("lab+tab", "full"))
         self.ncab = NCAB(cfg.context_channels, cfg.ncab_channels, v == "full")
+        self.relation_dim = cfg.relation_dim
         d_vis = cfg.target_dim + cfg.ncab_channels + cfg.relation_dim
         self.visual = mlp(d_vis, cfg.mlp_hidden, cfg.mlp_layers, cfg.embed_dim, cfg.dropout,
                           cfg.norm)
@@ -115,6 +116,7 @@ class MTCMAB(nn.Module):
     def forward(self, tokens, lengths, f_t, f_c, x_r, owner):
         """tokens (B, T, Dl); f_t (M, Dt), f_c (M, C, h, w), x_r (M, R) for all M candidates of
         the batch; owner (M,) = the sample each candidate belongs to."""
+        x_r = x_r[:, : self.relation_dim]  # checkpoints from before the in-source ranks use 10
         o_l, a_l = self.lab(tokens, lengths)  # (B, Dlab)
         o_t, a_t = self.tab(f_t)  # (M, Dt)
         o_c, a_c = self.ncab(f_c)  # (M, Hc), (M, h, w)

@@ -14,7 +14,7 @@ from tqdm import tqdm
 from scenegen.dataset import Dataset
 
 from .config import ModelConfig, TrainConfig
-from .data import FeatureSet, Sample, collate
+from .data import FeatureSet, Sample, collate, subset
 from .features import FeatureStore
 from .network import build
 
@@ -31,6 +31,24 @@ def forward(model, batch):
     dtype = next(model.parameters()).dtype  # features are float32; a float64 model casts them
     return model(batch["tokens"].to(dtype), batch["lengths"], batch["f_t"].to(dtype),
                  batch["f_c"].to(dtype), batch["x_r"].to(dtype), batch["owner"])
+
+
+def mine_negatives(model, criterion, batch, seeds):
+    """Hard-negative mining in a gradient-free pass over every candidate, then the batch cut to
+    each sample's target, hardest negative j and random negative k.  The five loss terms only
+    ever look at those three, so the result is the same objective at a third of the cost (the
+    backward pass over all candidates of a 40-object scene dominated an epoch).  The mining pass
+    runs in eval mode, as hard-negative miners usually do, so dropout does not pick j."""
+    was = model.training
+    model.eval()
+    with torch.no_grad():
+        score = forward(model, batch)["score"]  # (M,)
+    model.train(was)
+    pos, j, k, has = criterion.negatives(score, batch["owner"], batch["target"], seeds)
+    keep = torch.unique(torch.cat([pos, j, k]))  # (M',) sorted
+    where = torch.full((len(batch["owner"]),), -1, dtype=torch.long)
+    where[keep] = torch.arange(len(keep))
+    return subset(batch, keep), (where[pos], where[j], where[k], has)
 
 
 @torch.no_grad()
@@ -126,8 +144,9 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
             chunk = [train_s[order[q]] for q in mine]
             batch = collate(chunk, sets)
             seeds = [tcfg.seed * 1_000_003 + epoch * 100_003 + q for q in mine]
-            losses = criterion(forward(net, batch), batch["owner"], batch["target"],
-                               batch["source"], seeds)
+            small, pairs = mine_negatives(model, criterion, batch, seeds)
+            losses = criterion(forward(net, small), small["owner"], None, small["source"],
+                               pairs=pairs)
             opt.zero_grad()
             # Scaled so that DDP's average over processes is the global batch's mean gradient.
             (losses["total"] * (len(mine) * world / len(positions))).backward()
