@@ -36,36 +36,55 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
         test = [s for fs in sets for s in fs.samples(split)]
         res = evaluate(model, test, sets)
         rows.append({"variant": variant, "seed": seed, "delta_c": dc, "n": res["n"],
-                     "top1": res["top1"], "source": res["source"]})
+                     "top1": res["top1"], "source": res["source"],
+                     **{f"top1_{k}": v["top1"] for k, v in res["by_layout"].items()}})
         if progress:
             print(f"{name}: test top-1 {res['top1']:.4f}")
     sets = next(iter(feature_sets.values()))
     test = [s for fs in sets for s in fs.samples(split)]
-    chance = statistics.mean(1 / len(s.scene["objects"]) for s in test) if test else float("nan")
+    chance = {"all": statistics.mean(1 / len(s.scene["objects"]) for s in test) if test
+              else float("nan")}
+    for layout in sorted({s.scene["layout"] for s in test}):
+        chance[layout] = statistics.mean(1 / len(s.scene["objects"]) for s in test
+                                         if s.scene["layout"] == layout)
     write_tables(rows, chance, out)
     return rows
 
 
 def _mean_sd(xs: list[float]) -> str:
+    if not xs:
+        return "–"
     if len(xs) == 1:
         return f"{100 * xs[0]:.1f}"
     return f"{100 * statistics.mean(xs):.1f} ± {100 * statistics.stdev(xs):.2f}"
 
 
-def write_tables(rows: list[dict], chance: float, out: Path) -> None:
+def write_tables(rows: list[dict], chance: dict, out: Path) -> None:
+    """chance: the random baseline overall ("all") and per layout."""
     out.mkdir(parents=True, exist_ok=True)
+    fields = list(dict.fromkeys(k for r in rows for k in r))
     with open(out / "results.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
         w.writerows(rows)
     dc_main = 50 if any(r["delta_c"] == 50 for r in rows) else rows[0]["delta_c"]
-    by_variant = {v: [r["top1"] for r in rows if r["variant"] == v and r["delta_c"] == dc_main]
-                  for v in PAPER_ORDER}
+    main = {v: [r for r in rows if r["variant"] == v and r["delta_c"] == dc_main]
+            for v in PAPER_ORDER}
+    by_variant = {v: [r["top1"] for r in rs] for v, rs in main.items()}
+    layouts = [k for k in chance if k != "all"]
     names = {"mtcm": "MTCM (no attention branches)", "lab": "LAB only", "lab+tab": "LAB + TAB",
              "full": "MTCM-AB (LAB + TAB + nCAB)"}
-    lines = ["# Table I: top-1 target accuracy (%), mean ± sd over seeds", "",
-             "| method | top-1 |", "|---|---|", f"| random choice | {100 * chance:.1f} |"]
-    lines += [f"| {names[v]} | {_mean_sd(xs)} |" for v, xs in by_variant.items() if xs]
+    cols = ["top-1", *(f"top-1 {k}" for k in layouts), "source"]
+    lines = ["# Table I: accuracy on the test split (%), mean ± sd over seeds", "",
+             "| method | runs | " + " | ".join(cols) + " |", "|---|---|" + "---|" * len(cols),
+             f"| random choice | exact | {100 * chance['all']:.1f} | "
+             + " | ".join(f"{100 * chance[k]:.1f}" for k in layouts) + " | |"]
+    for v, rs in main.items():
+        if rs:
+            cells = [_mean_sd([r["top1"] for r in rs]),
+                     *(_mean_sd([r[f"top1_{k}"] for r in rs if f"top1_{k}" in r]) for k in layouts),
+                     _mean_sd([r["source"] for r in rs])]
+            lines.append(f"| {names[v]} | {len(rs)} | " + " | ".join(cells) + " |")
     sweep = sorted({r["delta_c"] for r in rows if r["variant"] == "full"})
     lines += ["", "# Table II: delta_c sweep (MTCM-AB)", "", "| delta_c (px) | top-1 |", "|---|---|"]
     lines += [f"| {dc} | {_mean_sd([r['top1'] for r in rows if r['variant'] == 'full' and r['delta_c'] == dc])} |"

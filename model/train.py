@@ -73,7 +73,7 @@ def evaluate(model, samples: list[Sample], sets) -> dict:
     """Top-1 target and source accuracy, overall and per tag and origin, with confusions."""
     scored = score_samples(model, samples, sets)
     hits, src_hits = [], []
-    by_tag, by_origin = defaultdict(list), defaultdict(list)
+    by_tag, by_origin, by_layout = defaultdict(list), defaultdict(list), defaultdict(list)
     confusions = Counter()
     for s, (_, top, slot) in zip(samples, scored):
         ok = top == s.target
@@ -82,6 +82,7 @@ def evaluate(model, samples: list[Sample], sets) -> dict:
         for tag in s.instruction.get("tags", []) or ["(none)"]:
             by_tag[tag].append(ok)
         by_origin[s.instruction["origin"]].append(ok)
+        by_layout[s.scene["layout"]].append(ok)
         if not ok:
             t, p = s.scene["objects"][s.target], s.scene["objects"][top]
             confusions[(f"{t['color']} {t['category']}", f"{p['color']} {p['category']}")] += 1
@@ -89,6 +90,7 @@ def evaluate(model, samples: list[Sample], sets) -> dict:
     return {"n": len(samples), "top1": mean(hits), "source": mean(src_hits),
             "by_tag": {k: {"n": len(v), "top1": mean(v)} for k, v in sorted(by_tag.items())},
             "by_origin": {k: {"n": len(v), "top1": mean(v)} for k, v in sorted(by_origin.items())},
+            "by_layout": {k: {"n": len(v), "top1": mean(v)} for k, v in sorted(by_layout.items())},
             "confusions": [{"target": a, "chosen": b, "count": c}
                            for (a, b), c in confusions.most_common(10)]}
 
