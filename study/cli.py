@@ -1,7 +1,7 @@
 """``study``: the items of a human study, and the human-versus-model report.
 
     study sample DATASET [--n 200 --split test --seed 0 --practice 5 --origin any --name NAME]
-    study report DATASET [--out DIR --runs a,b --margin 0.05 --seed 0 --rt-floor 200 --rt-mad 3]
+    study report DATASET [--out DIR --runs a,b --study ID --margin 0.05 --seed 0 --rt-floor 200 --rt-mad 3]
 """
 from __future__ import annotations
 
@@ -33,7 +33,8 @@ def _report(args) -> int:
     res = build_report(args.dataset, args.out, runs,
                        CompareConfig(margin=args.margin, seed=args.seed,
                                      bootstrap_resamples=args.resamples),
-                       RTRule(floor_ms=args.rt_floor, k_mad=args.rt_mad), args.gallery)
+                       RTRule(floor_ms=args.rt_floor, k_mad=args.rt_mad), args.gallery,
+                       args.study)
     t = res["table"].set_index("agent")
     print(f"study: human {t.loc['human', 'mean']:.1f} ± {t.loc['human', 'sd']:.2f} "
           f"({int(t.loc['human', 'n'])} subjects), model {t.loc['model', 'mean']:.1f} ± "
@@ -75,6 +76,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("dataset")
     p.add_argument("--out", help="folder (default DATASET/report)")
     p.add_argument("--runs", help="comma-separated prediction runs (default: all)")
+    p.add_argument("--study", type=int, help="only the trials of this annotate study id "
+                                             "(default: all trials)")
     p.add_argument("--margin", type=_fraction, default=0.05,
                    help="TOST equivalence margin as a fraction (default 0.05)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")

@@ -125,12 +125,21 @@ def predictions_frame(ds: Dataset, items: pd.DataFrame, runs: list[str] | None) 
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=PRED_COLUMNS)
 
 
-def load(root: str | Path, runs: list[str] | None = None) -> StudyInputs:
-    """Read and check ``trials.jsonl``, ``predictions/*.jsonl`` and ``instructions.jsonl``."""
+def load(root: str | Path, runs: list[str] | None = None, study_id: int | None = None
+         ) -> StudyInputs:
+    """Read and check ``trials.jsonl``, ``predictions/*.jsonl`` and ``instructions.jsonl``;
+    ``study_id`` keeps the trials of one annotate study (their exported ``study_id``)."""
     ds = Dataset(root)
     scenes = ds.scene_index()
     items = items_frame(ds, scenes)
-    all_trials = trials_frame(ds.trials(), items)
+    records = ds.trials()
+    if study_id is not None:
+        have = sorted({r.get("study_id") for r in records if r.get("study_id") is not None})
+        records = [r for r in records if r.get("study_id") == study_id]
+        if not records:
+            raise StudyInputError(f"trials.jsonl: no trials of study {study_id} "
+                                  f"(studies present: {_few(have, 10) or 'none'})")
+    all_trials = trials_frame(records, items)
     if all_trials.empty:
         raise StudyInputError(f"{ds.root}/trials.jsonl: no trials; export them from annotate first")
     trials = all_trials[~all_trials["practice"]].reset_index(drop=True)

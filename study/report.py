@@ -84,11 +84,11 @@ class Doc:
 
 def build_report(root: str | Path, out: str | Path | None = None, runs: list[str] | None = None,
                  cfg: CompareConfig = CompareConfig(), rt_rule: rt.RTRule = rt.RTRule(),
-                 gallery_limit: int = 24) -> dict:
+                 gallery_limit: int = 24, study_id: int | None = None) -> dict:
     root = Path(root)
     out = Path(out) if out else root / "report"
     (out / "figures").mkdir(parents=True, exist_ok=True)
-    inputs = load(root, runs)
+    inputs = load(root, runs, study_id)
     res = compare(inputs, cfg)
     doc = Doc(f"Human vs model: {root.name}")
     doc.h("Conclusion")

@@ -112,7 +112,8 @@ def expected_accuracy(records, key):
 
 def test_report_end_to_end(study_ds, tmp_path, capsys):
     out = tmp_path / "report"
-    assert study(["report", str(study_ds), "--out", str(out), "--resamples", "999"]) == 0
+    assert study(["report", str(study_ds), "--out", str(out), "--resamples", "999",
+                  "--study", "1"]) == 0
     said = capsys.readouterr().out
     instr = {r["instruction_id"]: r for r in read(study_ds / "instructions.jsonl")}
     trials = [{**t, "ok": t["chosen_target_id"] == instr[t["instruction_id"]]["target_id"]}
@@ -251,6 +252,7 @@ def test_mismatched_inputs_are_named(study_ds, tmp_path, capsys):
     assert "predictions/full-s1.jsonl does not cover 1 of the 12 study items" in \
         report_error(ds, capsys)
     assert "no run named nope" in report_error(ds, capsys, "--runs", "full-s0,nope")
+    assert "no trials of study 7 (studies present: 1)" in report_error(ds, capsys, "--study", "7")
     shutil.rmtree(ds)
     ds = variant(study_ds, tmp_path, runs={})
     assert "no model runs" in report_error(ds, capsys)
