@@ -96,6 +96,28 @@ def test_losses_and_same_image_negatives(sets):
                                                                 "p": 1.0, "src": 0.1}
 
 
+def test_mined_sub_batch_gives_the_full_batch_loss(sets):
+    """Training cuts each batch to target + mined negatives; in eval mode (no dropout, fixed
+    batch-norm statistics) that must leave every loss term exactly as on the full batch."""
+    from model.train import mine_negatives
+    seed_everything(0)
+    b = batch_of(sets, 8)
+    model, crit = build(ModelConfig())
+    model.eval()
+    seeds = list(range(8))
+    small, pairs = mine_negatives(model, crit, b, seeds)
+    pos, j, k, has = pairs
+    assert len(small["owner"]) <= 3 * 8 < len(b["owner"])
+    assert torch.equal(small["owner"][pos], torch.arange(8))  # one target per sample, in order
+    assert torch.equal(small["owner"][j], small["owner"][pos])  # negatives from the same image
+    with torch.no_grad():
+        full = crit(forward(model, b), b["owner"], b["target"], b["source"], seeds)
+        cut = crit(forward(model, small), small["owner"], None, small["source"], pairs=pairs)
+    for name in full:
+        assert torch.allclose(full[name], cut[name], atol=1e-6), name
+    assert model.training is False  # the mining pass restores the mode it found
+
+
 def test_tiny_dataset_overfits(sets):
     seed_everything(0)
     samples = sets[0].samples("train")[:12]
