@@ -15,13 +15,23 @@ from .train import evaluate, load_checkpoint, load_sets, train
 PAPER_ORDER = ("mtcm", "lab", "lab+tab", "full")
 
 
+def plan(variants, seeds, delta_cs) -> list[tuple[str, int, int]]:
+    """(variant, seed, delta_c) of every run: each variant at the main delta_c (50 when swept),
+    plus ``full`` at every other delta_c for Table II when more than one is given."""
+    main = 50 if 50 in delta_cs else delta_cs[0]
+    combos = [(v, s, main) for v in variants for s in seeds]
+    if len(delta_cs) > 1:
+        combos += [("full", s, dc) for dc in delta_cs for s in seeds
+                   if ("full", s, dc) not in combos]
+    return combos
+
+
 def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=(0, 1, 2, 3, 4),
                  delta_cs=(50,), epochs: int = 30, preset_name: str = "cpu", split: str = "test",
                  progress: bool = True) -> list[dict]:
     out = Path(out)
     rows = []
-    combos = [(v, s, 50 if 50 in delta_cs else delta_cs[0]) for v in variants for s in seeds]
-    combos += [("full", s, dc) for dc in delta_cs for s in seeds if ("full", s, dc) not in combos]
+    combos = plan(variants, seeds, delta_cs)
     feature_sets = {}
     for variant, seed, dc in combos:
         if dc not in feature_sets:

@@ -265,6 +265,15 @@ def test_experiment_writes_paper_style_tables(tiny, tmp_path):
     assert all(int(r["n"]) == len(n) for r in rows)
 
 
+def test_experiment_plan():
+    from model.experiment import plan
+    assert plan(("lab", "lab+tab"), (0, 1), (50,)) == [("lab", 0, 50), ("lab", 1, 50),
+                                                      ("lab+tab", 0, 50), ("lab+tab", 1, 50)]
+    assert plan(("mtcm", "full"), (0,), (0, 50)) == [("mtcm", 0, 50), ("full", 0, 50),
+                                                     ("full", 0, 0)]
+    assert plan(("mtcm",), (0,), (25, 75)) == [("mtcm", 0, 25), ("full", 0, 25), ("full", 0, 75)]
+
+
 def test_two_process_torchrun_equals_one_process(tiny, tmp_path):
     """DDP over gloo: 2 processes on half batches reach the same accuracy as 1 process.
 
