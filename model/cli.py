@@ -19,7 +19,8 @@ from scenegen.dataset import DatasetError
 def _train(args) -> int:
     from .config import TrainConfig, preset
     from .train import train
-    cfg = preset(args.preset, variant=args.variant, norm=args.norm, dropout=args.dropout)
+    cfg = preset(args.preset, variant=args.variant, norm=args.norm, dropout=args.dropout,
+                 branch_loss=args.branch_loss)
     tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
                        patience=args.patience, delta_c=args.delta_c, float64=args.float64)
     result = train(args.datasets, cfg, tcfg, args.out, progress=not args.quiet, resume=args.resume)
@@ -100,6 +101,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--norm", choices=["batch", "layer"], default="batch",
                    help="batch (the paper) or layer (exact under torchrun)")
     p.add_argument("--dropout", type=float, default=0.1)
+    p.add_argument("--branch-loss", choices=["embedding", "triplet"], default="embedding",
+                   dest="branch_loss", help="form of J_l, J_t, J_c (see model/loss.py)")
     p.add_argument("--float64", action="store_true",
                    help="train in double precision (for exact 1- vs N-process comparisons)")
     p.add_argument("--quiet", action="store_true")

@@ -26,6 +26,8 @@ class ModelConfig:
     norm: str = "batch"  # the paper's batch norm; "layer" makes multi-process training exact
     dropout: float = 0.1
     margin: float = 0.2  # triplet / hinge margin on cosine similarities
+    branch_loss: str = "embedding"  # J_l/J_t/J_c form; see loss.MTCMLoss ("triplet" escapes the
+    # collapse the protocol's runs show; the default stays until the protocol is rerun with it)
     weights: dict = field(default_factory=lambda: {"c": 1.0, "t": 1.0, "l": 1.0, "p": 1.0,
                                                    "src": 0.1})  # the paper's lambdas
 

@@ -14,10 +14,21 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 
+BRANCH_FORMS = ("embedding", "triplet")
+
+
 class MTCMLoss(nn.Module):
-    def __init__(self, weights: dict, margin: float):
+    """``branch_form`` is how J_l, J_t, J_c compare the target with the hardest negative:
+    "embedding" (the default, the protocol's runs): d+ + relu(m - d-), which the branches satisfy
+    at 0 + m by mapping everything to one point (measured: they sit at m from epoch 3);
+    "triplet": relu(m - s+ + s-), the form of J_p, whose gradient at that point still separates."""
+
+    def __init__(self, weights: dict, margin: float, branch_form: str = "embedding"):
         super().__init__()
-        self.weights, self.margin = dict(weights), margin
+        if branch_form not in BRANCH_FORMS:
+            raise ValueError(f"branch_form must be one of {', '.join(BRANCH_FORMS)}, "
+                             f"got {branch_form!r}")
+        self.weights, self.margin, self.branch_form = dict(weights), margin, branch_form
 
     @staticmethod
     def negatives(score: torch.Tensor, owner: torch.Tensor, target: torch.Tensor,
@@ -46,6 +57,8 @@ class MTCMLoss(nn.Module):
 
     def hinge(self, pos_sim, neg_sim, has):
         """Hinge embedding on cosine distance: d+ pulled to 0, d- pushed beyond the margin."""
+        if self.branch_form == "triplet":
+            return (F.relu(self.margin - pos_sim + neg_sim) * has).mean()
         d_pos = 1 - pos_sim
         d_neg = 1 - neg_sim
         loss = d_pos + F.relu(self.margin - d_neg) * has

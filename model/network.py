@@ -139,4 +139,4 @@ def build(cfg: ModelConfig):
     from .loss import MTCMLoss
     weights = {k: (w if k in ("p", "src") or k in BRANCH_TERMS[cfg.variant] else 0.0)
                for k, w in cfg.weights.items()}
-    return MTCMAB(cfg), MTCMLoss(weights, cfg.margin)
+    return MTCMAB(cfg), MTCMLoss(weights, cfg.margin, cfg.branch_loss)

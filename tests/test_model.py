@@ -118,6 +118,23 @@ def test_mined_sub_batch_gives_the_full_batch_loss(sets):
     assert model.training is False  # the mining pass restores the mode it found
 
 
+def test_triplet_branch_losses_learn_to_separate(sets):
+    """The triplet form trains: its branch terms fall well below the margin on a few batches
+    (the embedding form's collapse shows only at scale, see README); unknown forms are refused."""
+    seed_everything(0)
+    b = batch_of(sets, 16)
+    model, crit = build(ModelConfig(branch_loss="triplet", dropout=0.0))
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    for _ in range(60):
+        losses = crit(forward(model, b), b["owner"], b["target"], b["source"], list(range(16)))
+        opt.zero_grad()
+        losses["total"].backward()
+        opt.step()
+    assert all(float(losses[k]) < 0.5 * crit.margin for k in ("l", "t", "c")), losses
+    with pytest.raises(ValueError, match="branch_form must be one of"):
+        build(ModelConfig(branch_loss="hinge"))
+
+
 def test_tiny_dataset_overfits(sets):
     seed_everything(0)
     samples = sets[0].samples("train")[:12]
