@@ -10,8 +10,6 @@ import sys
 
 from scenegen.dataset import DatasetError
 
-from .inputs import StudyInputError
-
 
 def _sample(args) -> int:
     from .sample import sample_study
@@ -91,6 +89,12 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    try:
+        from .inputs import StudyInputError
+    except ImportError as e:  # pandas & co. come with the extra, not with the base install
+        print(f"study: error: {e.name} is missing; install the extra: pip install -e '.[study]'",
+              file=sys.stderr)
+        return 2
     try:
         return args.fn(args)
     except (DatasetError, StudyInputError) as e:

@@ -279,3 +279,12 @@ def test_bad_arguments_fail_loudly(study_ds, tmp_path, capsys):
     assert annotate(["study", str(study_ds), "--db", str(tmp_path / "x.db"), "--items",
                      str(bad)]) == 2
     assert "1 instructions this dataset lacks, e.g. i-ghost" in capsys.readouterr().err
+
+
+def test_without_the_study_extra_the_cli_says_what_to_install(tmp_path):
+    import subprocess
+    import sys
+    code = ("import sys; sys.modules['pandas'] = None\n"  # as if pandas were not installed
+            "from study.cli import main; sys.exit(main(['report', 'nowhere']))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 2 and "pip install -e '.[study]'" in r.stderr and "pandas" in r.stderr
