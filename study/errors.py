@@ -38,8 +38,7 @@ def categorise(tags: tuple, unique, chosen: dict | None, target: dict) -> str:
         return "RES"
     if "landmark" in tags:
         return "REL"
-    stated = {"color": "color", "size": "size"}
-    if any(t in tags and chosen[k] != target[k] for t, k in stated.items()) \
+    if any(a in tags and chosen[a] != target[a] for a in ("color", "size")) \
             or chosen["category"] != target["category"]:
         return "SU"
     if chosen["color"] == target["color"] or chosen["category"] == target["category"]:

@@ -61,7 +61,7 @@ def write_gallery(inputs, items: pd.DataFrame, out: Path, limit: int = 24) -> li
     picks = disagreements(items, limit)
     meta = inputs.items.set_index("instruction_id")
     records = []
-    for iid in picks["instruction_id"]:
+    for iid, row in picks.set_index("instruction_id").iterrows():
         it = meta.loc[iid]
         scene = inputs.scenes[it["scene_id"]]
         human = Counter(inputs.trials.loc[inputs.trials["instruction_id"] == iid,
@@ -72,7 +72,6 @@ def write_gallery(inputs, items: pd.DataFrame, out: Path, limit: int = 24) -> li
             img = draw_item(im, scene, it["target_id"], human, model, it["text"])
         path = out / f"{iid}.png"
         img.save(path)
-        row = picks.set_index("instruction_id").loc[iid]
         records.append({"instruction_id": iid, "text": it["text"], "path": path,
                         "human_acc": float(row["human_acc"]), "model_acc": float(row["model_acc"])})
     return records
