@@ -19,10 +19,11 @@ from scenegen.dataset import DatasetError
 def _train(args) -> int:
     from .config import TrainConfig, preset
     from .train import train
-    cfg = preset(args.preset, variant=args.variant, norm=args.norm, dropout=args.dropout,
-                 branch_loss=args.branch_loss)
+    model_kw, train_kw = _model_kw(args)
+    cfg = preset(args.preset, variant=args.variant, norm=args.norm, **model_kw)
     tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
-                       patience=args.patience, delta_c=args.delta_c, float64=args.float64)
+                       patience=args.patience, delta_c=args.delta_c, float64=args.float64,
+                       **train_kw)
     result = train(args.datasets, cfg, tcfg, args.out, progress=not args.quiet, resume=args.resume)
     if int(__import__("os").environ.get("RANK", "0")) != 0:
         return 0
@@ -70,7 +71,8 @@ def _experiment(args) -> int:
     from .experiment import run_protocol
     rows = run_protocol(args.datasets, args.out, tuple(args.variants.split(",")),
                         tuple(range(args.seeds)), tuple(int(x) for x in args.delta_c.split(",")),
-                        args.epochs, args.preset, args.split, progress=not args.quiet)
+                        args.epochs, args.preset, args.split, progress=not args.quiet,
+                        model_kw=_model_kw(args)[0], train_kw=_model_kw(args)[1])
     print(f"mtcm experiment: {len(rows)} runs; tables in {args.out}/tables.md and results.csv")
     return 0
 
@@ -80,6 +82,39 @@ def _import(args) -> int:
     r = import_pfnpic(args.source, args.out, args.lang, args.split_x, args.split_y)
     print(f"mtcm import-pfnpic: {r['scenes']} images, {r['instructions']} instructions into {args.out}")
     return 0
+
+
+def _betas(text: str) -> tuple[float, float]:
+    try:
+        b1, b2 = (float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected two numbers like 0.9,0.99, got {text!r}")
+    if not (0 <= b1 < 1 and 0 <= b2 < 1):
+        raise argparse.ArgumentTypeError(f"Adam betas must lie in [0, 1), got {text!r}")
+    return b1, b2
+
+
+def _model_options(p: argparse.ArgumentParser) -> None:
+    """Options shared by train and experiment; defaults come from the config dataclasses."""
+    from .config import ModelConfig, TrainConfig
+    mdef, tdef = ModelConfig(), TrainConfig()
+    p.add_argument("--dropout", type=float, default=mdef.dropout)
+    p.add_argument("--input-dropout", type=float, default=mdef.input_dropout, dest="input_dropout",
+                   help="dropout on the branch outputs entering the perception MLPs")
+    p.add_argument("--branch-loss", choices=["embedding", "triplet"], default=mdef.branch_loss,
+                   dest="branch_loss", help="form of J_l, J_t, J_c (see model/loss.py)")
+    p.add_argument("--relation-head", action=argparse.BooleanOptionalAction,
+                   default=mdef.relation_head, dest="relation_head",
+                   help="score landmarks and like-object comparisons (model/network.py)")
+    p.add_argument("--betas", type=_betas, default=tdef.betas,
+                   help="Adam's beta1,beta2 (see model/config.py on the paper's 0.99,0.9)")
+    p.add_argument("--weight-decay", type=float, default=tdef.weight_decay, dest="weight_decay")
+
+
+def _model_kw(args) -> tuple[dict, dict]:
+    return ({"dropout": args.dropout, "input_dropout": args.input_dropout,
+             "branch_loss": args.branch_loss, "relation_head": args.relation_head},
+            {"betas": args.betas, "weight_decay": args.weight_decay})
 
 
 def parser() -> argparse.ArgumentParser:
@@ -100,9 +135,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
     p.add_argument("--norm", choices=["batch", "layer"], default="batch",
                    help="batch (the paper) or layer (exact under torchrun)")
-    p.add_argument("--dropout", type=float, default=0.1)
-    p.add_argument("--branch-loss", choices=["embedding", "triplet"], default="embedding",
-                   dest="branch_loss", help="form of J_l, J_t, J_c (see model/loss.py)")
+    _model_options(p)
     p.add_argument("--float64", action="store_true",
                    help="train in double precision (for exact 1- vs N-process comparisons)")
     p.add_argument("--quiet", action="store_true")
@@ -135,6 +168,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--epochs", type=int, default=30)
     p.add_argument("--preset", choices=["cpu", "paper"], default="cpu")
     p.add_argument("--split", default="test")
+    _model_options(p)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(fn=_experiment)
     p = sub.add_parser("import-pfnpic", allow_abbrev=False, help="PFN-PIC -> dataset contract")

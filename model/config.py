@@ -10,7 +10,7 @@ VARIANTS = ("mtcm", "lab", "lab+tab", "full")
 class ModelConfig:
     variant: str = "full"  # mtcm = no attention branches; the paper's ablation adds LAB, TAB, nCAB
     text_dim: int = 384  # all-MiniLM-L6-v2 token embeddings
-    target_dim: int = 1280  # EfficientNet-Lite0 final features, pooled
+    target_dim: int = 1344  # EfficientNet-Lite0 final features, pooled (1280) + colour (64)
     context_channels: int = 112  # EfficientNet-Lite0 block 10: an inner block, as nCAB wants
     context_size: int = 8  # its spatial map for a 128 px context crop
     relation_dim: int = 13  # see features.relation_vector
@@ -25,6 +25,8 @@ class ModelConfig:
     n_source_slots: int = 9  # tl, tr, bl, br + up to 5 furniture pieces by left-to-right rank
     norm: str = "batch"  # the paper's batch norm; "layer" makes multi-process training exact
     dropout: float = 0.1
+    relation_head: bool = False  # network.RelationHead: landmarks and like-object comparisons
+    input_dropout: float = 0.0  # dropout on o_t, o_c and o_l before the perception MLPs
     margin: float = 0.2  # triplet / hinge margin on cosine similarities
     branch_loss: str = "embedding"  # J_l/J_t/J_c form; see loss.MTCMLoss ("triplet" escapes the
     # collapse the protocol's runs show; the default stays until the protocol is rerun with it)
@@ -64,4 +66,5 @@ class TrainConfig:
     seed: int = 0
     patience: int = 5  # early stopping on validation top-1
     delta_c: int = 50  # context growth in pixels (paper's best on PFN-PIC)
+    weight_decay: float = 0.0  # Adam's L2 penalty; the paper gives none
     float64: bool = False  # double precision: only for exact 1- vs N-process comparisons

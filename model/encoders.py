@@ -44,10 +44,30 @@ class TextEncoder:
         return [hidden[i, : int(lengths[i])].numpy().astype(np.float16) for i in range(len(texts))]
 
 
-class VisionEncoder:
-    """EfficientNet-Lite0: pooled final features for target crops, block-10 maps for context."""
+COLOUR_LEVELS = 4  # per RGB channel: 4**3 = 64 bins, enough to part the 11 palette colours
 
-    target_px, context_px, context_block = 96, 128, 10
+
+def colour_histogram(crop: Image.Image) -> np.ndarray:
+    """Square-rooted RGB histogram (64,) of the box's central half.  An ImageNet CNN's pooled
+    features tell a white remote from a black one poorly on unseen scenes (measured: colour was
+    the commonest confusion, 0.94 top-1 on train, 0.63 on val); the centre keeps most of the
+    tray floor or furniture behind the object out."""
+    w, h = crop.size
+    box = (w // 4, h // 4, max(w // 4 + 1, 3 * w // 4), max(h // 4 + 1, 3 * h // 4))
+    arr = np.asarray(crop.convert("RGB").crop(box), np.uint16).reshape(-1, 3)
+    q = arr * COLOUR_LEVELS // 256  # (P, 3) in 0..3
+    idx = (q[:, 0] * COLOUR_LEVELS + q[:, 1]) * COLOUR_LEVELS + q[:, 2]
+    hist = np.bincount(idx, minlength=COLOUR_LEVELS ** 3).astype(np.float32)
+    return np.sqrt(hist / max(1, len(idx)))
+
+
+class VisionEncoder:
+    """EfficientNet-Lite0: pooled final features for target crops (followed by the crop's
+    colour histogram), block-10 maps for context."""
+
+    # Target crops keep their aspect ratio (letterboxed on the mean colour): shape is what
+    # parts a tube from a block or a can, and squashing a 27 x 92 box to a square erased it.
+    target_px, context_px, context_block = 160, 128, 10
 
     def __init__(self, backbone: str = "efficientnet-lite0", weights: str | None = None):
         self.backbone = backbone
@@ -70,7 +90,19 @@ class VisionEncoder:
             raise ValueError(f"backbone must be efficientnet-lite0 or resnet50, got {backbone!r}")
         self.net.eval()
 
-    def _tensor(self, crops: list[Image.Image], px: int) -> torch.Tensor:
+    def _letterbox(self, crop: Image.Image, px: int) -> Image.Image:
+        w, h = crop.size
+        scale = px / max(w, h)
+        size = (max(1, round(w * scale)), max(1, round(h * scale)))
+        fill = tuple(int(round(255 * m)) for m in np.broadcast_to(self.mean, 3))
+        canvas = Image.new("RGB", (px, px), fill)
+        canvas.paste(crop.convert("RGB").resize(size, Image.BILINEAR),
+                     ((px - size[0]) // 2, (px - size[1]) // 2))
+        return canvas
+
+    def _tensor(self, crops: list[Image.Image], px: int, letterbox: bool = False) -> torch.Tensor:
+        if letterbox:
+            crops = [self._letterbox(c, px) for c in crops]
         arr = np.stack([np.asarray(c.convert("RGB").resize((px, px), Image.BILINEAR), np.float32)
                         / 255.0 for c in crops])  # (N, px, px, 3)
         arr = (arr - self.mean) / self.std
@@ -78,13 +110,14 @@ class VisionEncoder:
 
     @torch.no_grad()
     def target_features(self, crops: list[Image.Image]) -> np.ndarray:
-        x = self._tensor(crops, self.target_px)
+        x = self._tensor(crops, self.target_px, letterbox=True)
         if self.backbone == "resnet50":
             net = self.net
             h = net.layer4(net.layer3(net.layer2(net.layer1(net.maxpool(net.relu(net.bn1(net.conv1(x))))))))
         else:
-            h = self.net.extract_features(x)  # (N, 1280, 3, 3)
-        return h.mean(dim=(2, 3)).numpy().astype(np.float16)  # (N, D)
+            h = self.net.extract_features(x)  # (N, 1280, 5, 5)
+        colour = np.stack([colour_histogram(c) for c in crops])  # (N, 64)
+        return np.concatenate([h.mean(dim=(2, 3)).numpy(), colour], 1).astype(np.float16)  # (N, D + 64)
 
     @torch.no_grad()
     def context_features(self, crops: list[Image.Image]) -> np.ndarray:

@@ -28,7 +28,9 @@ def plan(variants, seeds, delta_cs) -> list[tuple[str, int, int]]:
 
 def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=(0, 1, 2, 3, 4),
                  delta_cs=(50,), epochs: int = 30, preset_name: str = "cpu", split: str = "test",
-                 progress: bool = True) -> list[dict]:
+                 progress: bool = True, model_kw: dict | None = None,
+                 train_kw: dict | None = None) -> list[dict]:
+    """``model_kw`` / ``train_kw``: ModelConfig / TrainConfig fields shared by every run."""
     out = Path(out)
     rows = []
     combos = plan(variants, seeds, delta_cs)
@@ -39,9 +41,9 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
         sets = feature_sets[dc]
         name = f"{variant}-dc{dc}-s{seed}"
         run_dir = out / "runs" / name
-        tcfg = TrainConfig(epochs=epochs, seed=seed, delta_c=dc)
-        train(roots, preset(preset_name, variant=variant), tcfg, run_dir, progress=False,
-              resume=True, sets=sets)
+        tcfg = TrainConfig(epochs=epochs, seed=seed, delta_c=dc, **(train_kw or {}))
+        train(roots, preset(preset_name, variant=variant, **(model_kw or {})), tcfg, run_dir,
+              progress=False, resume=True, sets=sets)
         model, _, _, _ = load_checkpoint(run_dir / "best.pt")
         test = [s for fs in sets for s in fs.samples(split)]
         res = evaluate(model, test, sets)

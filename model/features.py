@@ -18,6 +18,7 @@ from tqdm import tqdm
 
 from scenegen.dataset import INSTRUCTIONS, SCENES, Dataset
 
+TARGET_VERSION = "letterbox160+colour64"  # how target crops become f_t (encoders.VisionEncoder)
 BOX_SLOTS = {"tl": 0, "tr": 1, "bl": 2, "br": 3}
 
 
@@ -113,7 +114,7 @@ class FeatureStore:
         text_id, vision_id = self._encoder_ids()
         scenes = file_digest(self.ds.root / SCENES)
         return {"text": cache_key("text", text_id, file_digest(self.ds.root / INSTRUCTIONS)),
-                "target": cache_key("target", vision_id, scenes),
+                "target": cache_key("target", vision_id, scenes, TARGET_VERSION),
                 "context": cache_key("context", vision_id, scenes, self.delta_c)}
 
     def load(self) -> dict:

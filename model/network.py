@@ -92,6 +92,65 @@ class NCAB(nn.Module):
         return o_c, a_c.squeeze(1)  # a_c: (M, h, w), the visual explanation
 
 
+def padded(owner: torch.Tensor):
+    """Slot of every candidate in a (B, N) layout: candidates of a sample are contiguous and in
+    order (``data.collate``), so its index within the sample is its offset from the first."""
+    B = int(owner.max()) + 1
+    counts = torch.bincount(owner, minlength=B)  # (B,)
+    start = torch.cumsum(counts, 0) - counts
+    return B, int(counts.max()), torch.arange(len(owner)) - start[owner]  # within-sample index
+
+
+class RelationHead(nn.Module):
+    """What scoring candidates one at a time cannot see: the landmark ("left of the red ball")
+    and comparisons among objects of the described kind ("the biggest cup", "the leftmost").
+    Not in the paper (choice documented here): two language queries attend over the other
+    candidates of the same image (keys from f_t and x_r, a cheap linear map, so it runs on every
+    candidate while the heavy branches run on the mined ones); each candidate gets the attended
+    geometry of the others relative to itself, and an MLP of that and the instruction gives an
+    additive score in (-1, 1) (tanh: unbounded, it let the hinge terms run away, measured loss
+    165 in the second epoch).  Softmax over other candidates only; a lone candidate gets zeros."""
+
+    GEOM = 7
+
+    def __init__(self, target_dim: int, relation_dim: int, lang_dim: int, key_dim: int = 64,
+                 hidden: int = 64):
+        super().__init__()
+        self.key = nn.Linear(target_dim + relation_dim, key_dim)
+        self.query = nn.Linear(lang_dim, 2 * key_dim)
+        self.out = nn.Sequential(nn.Linear(2 * self.GEOM + lang_dim, hidden), nn.ReLU(),
+                                 nn.Linear(hidden, 1))
+        self.key_dim = key_dim
+
+    @staticmethod
+    def geometry(box: torch.Tensor) -> torch.Tensor:
+        """box (B, N, 4) = cx, cy, w, h (image fractions) -> (B, N, N, G): j relative to i."""
+        c, area = box[..., :2], (box[..., 2] * box[..., 3]).clamp_min(1e-6)
+        d = c[:, None, :, :] - c[:, :, None, :]  # (B, N, N, 2): centre of j minus centre of i
+        dist = d.norm(dim=-1, keepdim=True)
+        dlog = (area.log()[:, None, :] - area.log()[:, :, None]).unsqueeze(-1)
+        return torch.cat([d, dist, dlog, (d > 0).to(d.dtype), (dlog > 0).to(d.dtype)], dim=-1)
+
+    def forward(self, f_t, x_r, owner, lang):
+        B, N, pos = padded(owner)
+        M, K = len(owner), self.key_dim
+        k = self.key(torch.cat([f_t, x_r], dim=1))  # (M, K)
+        q = self.query(lang).view(B, 2, K)  # (B, 2, K): landmark query, like-object query
+        kp = k.new_zeros(B, N, K)
+        kp[owner, pos] = k
+        box = x_r.new_zeros(B, N, 4)
+        box[owner, pos] = x_r[:, :4]
+        valid = torch.zeros(B, N, dtype=torch.bool)
+        valid[owner, pos] = True
+        logits = torch.einsum("bnk,bhk->bhn", kp, q) / K ** 0.5  # (B, 2, N)
+        other = valid[:, None, :] & ~torch.eye(N, dtype=torch.bool)[None]  # (B, N_i, N_j)
+        logits = logits[:, :, None, :].expand(B, 2, N, N).masked_fill(~other[:, None], -1e9)
+        w = torch.softmax(logits, dim=-1) * other[:, None]  # (B, 2, N_i, N_j); lone -> 0
+        g = torch.einsum("bhij,bijg->bihg", w, self.geometry(box))  # (B, N, 2, G)
+        rel = g.reshape(B, N, 2 * self.GEOM)[owner, pos]  # (M, 2G)
+        return torch.tanh(self.out(torch.cat([rel, lang[owner]], dim=1))).squeeze(1)  # (M,)
+
+
 class MTCMAB(nn.Module):
     def __init__(self, cfg: ModelConfig):
         super().__init__()
@@ -100,7 +159,8 @@ class MTCMAB(nn.Module):
                        v in ("lab", "lab+tab", "full"))
         self.tab = TAB(cfg.target_dim, cfg.tab_hidden, v in ("lab+tab", "full"))
         self.ncab = NCAB(cfg.context_channels, cfg.ncab_channels, v == "full")
-        self.relation_dim = cfg.relation_dim
+        self.relation_dim, self.target_dim = cfg.relation_dim, cfg.target_dim
+        self.drop_in = nn.Dropout(cfg.input_dropout)
         d_vis = cfg.target_dim + cfg.ncab_channels + cfg.relation_dim
         self.visual = mlp(d_vis, cfg.mlp_hidden, cfg.mlp_layers, cfg.embed_dim, cfg.dropout,
                           cfg.norm)
@@ -112,17 +172,29 @@ class MTCMAB(nn.Module):
         self.proj_l = nn.Linear(self.lab.dim, cfg.embed_dim)
         self.proj_t = nn.Linear(cfg.target_dim, cfg.embed_dim)
         self.proj_c = nn.Linear(cfg.ncab_channels, cfg.embed_dim)
+        self.relation = (RelationHead(cfg.target_dim, cfg.relation_dim, cfg.embed_dim)
+                         if cfg.relation_head else None)
 
-    def forward(self, tokens, lengths, f_t, f_c, x_r, owner):
+    def forward(self, tokens, lengths, f_t, f_c, x_r, owner, keep=None):
         """tokens (B, T, Dl); f_t (M, Dt), f_c (M, C, h, w), x_r (M, R) for all M candidates of
-        the batch; owner (M,) = the sample each candidate belongs to."""
+        the batch; owner (M,) = the sample each candidate belongs to.  ``keep`` (sorted indices):
+        the candidates to score; the relation head still sees all of them, the other branches
+        run on the kept ones only (training's mined sub-batch)."""
         x_r = x_r[:, : self.relation_dim]  # checkpoints from before the in-source ranks use 10
+        f_t = f_t[:, : self.target_dim]  # and those from before the colour histogram 1280
         o_l, a_l = self.lab(tokens, lengths)  # (B, Dlab)
+        lang = F.normalize(self.linguistic(self.drop_in(o_l)), dim=1)  # (B, E)
+        bonus = 0.0
+        if self.relation is not None:
+            bonus = self.relation(f_t, x_r, owner, lang)  # (M,)
+        if keep is not None:
+            f_t, f_c, x_r, owner = f_t[keep], f_c[keep], x_r[keep], owner[keep]
+            bonus = bonus[keep] if self.relation is not None else bonus
         o_t, a_t = self.tab(f_t)  # (M, Dt)
         o_c, a_c = self.ncab(f_c)  # (M, Hc), (M, h, w)
-        v = F.normalize(self.visual(torch.cat([o_t, o_c, x_r], dim=1)), dim=1)  # (M, E)
-        lang = F.normalize(self.linguistic(o_l), dim=1)  # (B, E)
-        score = (v * lang[owner]).sum(dim=1)  # (M,) cosine similarity
+        vis_in = torch.cat([self.drop_in(o_t), self.drop_in(o_c), x_r], dim=1)
+        v = F.normalize(self.visual(vis_in), dim=1)  # (M, E)
+        score = (v * lang[owner]).sum(dim=1) + bonus  # (M,) cosine similarity (+ relations)
         src_logits = self.source(torch.cat([v, lang[owner]], dim=1))  # (M, S)
         return {"score": score, "source_logits": src_logits, "v": v, "l": lang,
                 "e_l": F.normalize(self.proj_l(o_l), dim=1),

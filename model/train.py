@@ -27,15 +27,16 @@ def seed_everything(seed: int) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
 
 
-def forward(model, batch):
+def forward(model, batch, keep=None):
     dtype = next(model.parameters()).dtype  # features are float32; a float64 model casts them
     return model(batch["tokens"].to(dtype), batch["lengths"], batch["f_t"].to(dtype),
-                 batch["f_c"].to(dtype), batch["x_r"].to(dtype), batch["owner"])
+                 batch["f_c"].to(dtype), batch["x_r"].to(dtype), batch["owner"], keep)
 
 
 def mine_negatives(model, criterion, batch, seeds):
     """Hard-negative mining in a gradient-free pass over every candidate, then the batch cut to
-    each sample's target, hardest negative j and random negative k.  The five loss terms only
+    each sample's target, hardest negative j and random negative k (``keep``; the relation head
+    still looks at every candidate).  The five loss terms only
     ever look at those three, so the result is the same objective at a third of the cost (the
     backward pass over all candidates of a 40-object scene dominated an epoch).  The mining pass
     runs in eval mode, as hard-negative miners usually do, so dropout does not pick j."""
@@ -48,7 +49,7 @@ def mine_negatives(model, criterion, batch, seeds):
     keep = torch.unique(torch.cat([pos, j, k]))  # (M',) sorted
     where = torch.full((len(batch["owner"]),), -1, dtype=torch.long)
     where[keep] = torch.arange(len(keep))
-    return subset(batch, keep), (where[pos], where[j], where[k], has)
+    return keep, subset(batch, keep), (where[pos], where[j], where[k], has)
 
 
 @torch.no_grad()
@@ -119,7 +120,8 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
     if tcfg.float64:
         model.double()
     world, rank = distributed()
-    opt = torch.optim.Adam(model.parameters(), lr=tcfg.lr, betas=tcfg.betas)
+    opt = torch.optim.Adam(model.parameters(), lr=tcfg.lr, betas=tcfg.betas,
+                           weight_decay=tcfg.weight_decay)
     start, best, history, stale = 0, -1.0, [], 0
     if resume and (out / "last.pt").exists():
         ck = torch.load(out / "last.pt", weights_only=False)
@@ -146,8 +148,8 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
             chunk = [train_s[order[q]] for q in mine]
             batch = collate(chunk, sets)
             seeds = [tcfg.seed * 1_000_003 + epoch * 100_003 + q for q in mine]
-            small, pairs = mine_negatives(model, criterion, batch, seeds)
-            losses = criterion(forward(net, small), small["owner"], None, small["source"],
+            keep, small, pairs = mine_negatives(model, criterion, batch, seeds)
+            losses = criterion(forward(net, batch, keep), small["owner"], None, small["source"],
                                pairs=pairs)
             opt.zero_grad()
             # Scaled so that DDP's average over processes is the global batch's mean gradient.

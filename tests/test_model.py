@@ -41,8 +41,10 @@ def test_branch_shapes(sets):
     cfg = ModelConfig()
     o_l, a_l = LAB(384, 32, 2, 4, True)(b["tokens"], b["lengths"])
     assert o_l.shape == a_l.shape == (B, 2 * 2 * 32)
-    o_t, a_t = TAB(1280, 64, True)(b["f_t"])
-    assert o_t.shape == a_t.shape == (M, 1280)
+    D = b["f_t"].shape[1]
+    assert D == ModelConfig().target_dim == 1280 + 64  # pooled CNN features + colour histogram
+    o_t, a_t = TAB(D, 64, True)(b["f_t"])
+    assert o_t.shape == a_t.shape == (M, D)
     o_c, a_c = NCAB(112, 16, True)(b["f_c"])
     assert o_c.shape == (M, 16) and a_c.shape == (M, 8, 8)
     model, _ = build(cfg)
@@ -53,7 +55,7 @@ def test_branch_shapes(sets):
 
 def test_attention_in_unit_range_and_masks_features(sets):
     b = batch_of(sets)
-    tab = TAB(1280, 64, True)
+    tab = TAB(b["f_t"].shape[1], 64, True)
     o_t, a_t = tab(b["f_t"])
     assert 0 <= float(a_t.min()) and float(a_t.max()) <= 1
     assert torch.allclose(o_t, a_t * b["f_t"])
@@ -105,14 +107,14 @@ def test_mined_sub_batch_gives_the_full_batch_loss(sets):
     model, crit = build(ModelConfig())
     model.eval()
     seeds = list(range(8))
-    small, pairs = mine_negatives(model, crit, b, seeds)
+    keep, small, pairs = mine_negatives(model, crit, b, seeds)
     pos, j, k, has = pairs
     assert len(small["owner"]) <= 3 * 8 < len(b["owner"])
     assert torch.equal(small["owner"][pos], torch.arange(8))  # one target per sample, in order
     assert torch.equal(small["owner"][j], small["owner"][pos])  # negatives from the same image
     with torch.no_grad():
         full = crit(forward(model, b), b["owner"], b["target"], b["source"], seeds)
-        cut = crit(forward(model, small), small["owner"], None, small["source"], pairs=pairs)
+        cut = crit(forward(model, b, keep), small["owner"], None, small["source"], pairs=pairs)
     for name in full:
         assert torch.allclose(full[name], cut[name], atol=1e-6), name
     assert model.training is False  # the mining pass restores the mode it found
