@@ -25,11 +25,12 @@ class ModelConfig:
     n_source_slots: int = 9  # tl, tr, bl, br + up to 5 furniture pieces by left-to-right rank
     norm: str = "batch"  # the paper's batch norm; "layer" makes multi-process training exact
     dropout: float = 0.1
-    relation_head: bool = False  # network.RelationHead: landmarks and like-object comparisons
+    relation_head: bool = False  # network.RelationHead: not in the paper, so off by default;
+    # measured +0.8 points val top-1 at 4 epochs (0.605 vs 0.597, one seed: within noise)
     input_dropout: float = 0.0  # dropout on o_t, o_c and o_l before the perception MLPs
     margin: float = 0.2  # triplet / hinge margin on cosine similarities
-    branch_loss: str = "embedding"  # J_l/J_t/J_c form; see loss.MTCMLoss ("triplet" escapes the
-    # collapse the protocol's runs show; the default stays until the protocol is rerun with it)
+    branch_loss: str = "triplet"  # J_l/J_t/J_c form; see loss.MTCMLoss ("embedding", the hinge
+    # embedding form, collapsed to the margin from epoch 3 in every measured run)
     weights: dict = field(default_factory=lambda: {"c": 1.0, "t": 1.0, "l": 1.0, "p": 1.0,
                                                    "src": 0.1})  # the paper's lambdas
 
@@ -62,7 +63,9 @@ class TrainConfig:
     epochs: int = 30
     batch_size: int = 32  # paper: 128 (PFN-PIC), 64 (WRS-PV); smaller suits small datasets
     lr: float = 2e-4  # paper: Adam 2e-4
-    betas: tuple[float, float] = (0.99, 0.9)  # paper's Adam betas
+    betas: tuple[float, float] = (0.9, 0.99)  # the paper prints (0.99, 0.9), which breaks
+    # Adam's beta1 < sqrt(beta2) condition; measured: a 15-epoch run diverged at epoch 13 and the
+    # source term stalled (J_src 1.2 after 4 epochs vs 0.29 with these).  --betas 0.99,0.9 restores
     seed: int = 0
     patience: int = 5  # early stopping on validation top-1
     delta_c: int = 50  # context growth in pixels (paper's best on PFN-PIC)

@@ -19,11 +19,12 @@ BRANCH_FORMS = ("embedding", "triplet")
 
 class MTCMLoss(nn.Module):
     """``branch_form`` is how J_l, J_t, J_c compare the target with the hardest negative:
-    "embedding" (the default, the protocol's runs): d+ + relu(m - d-), which the branches satisfy
-    at 0 + m by mapping everything to one point (measured: they sit at m from epoch 3);
-    "triplet": relu(m - s+ + s-), the form of J_p, whose gradient at that point still separates."""
+    "embedding": d+ + relu(m - d-), which the branches satisfy at 0 + m by mapping everything to
+    one point (measured: they sat at m from epoch 3 in every run of the first protocol);
+    "triplet" (the default): relu(m - s+ + s-), the paper's equation for J, the form of J_p,
+    whose gradient at that point still separates."""
 
-    def __init__(self, weights: dict, margin: float, branch_form: str = "embedding"):
+    def __init__(self, weights: dict, margin: float, branch_form: str = "triplet"):
         super().__init__()
         if branch_form not in BRANCH_FORMS:
             raise ValueError(f"branch_form must be one of {', '.join(BRANCH_FORMS)}, "
