@@ -33,9 +33,9 @@ def _train(args) -> int:
 
 
 def _eval(args) -> int:
-    from .train import evaluate, load_checkpoint, load_sets
+    from .train import encoder_kw, evaluate, load_checkpoint, load_sets
     model, cfg, tcfg, _ = load_checkpoint(args.checkpoint)
-    sets = load_sets([args.dataset], tcfg.delta_c, progress=not args.quiet)
+    sets = load_sets([args.dataset], tcfg.delta_c, progress=not args.quiet, **encoder_kw(tcfg))
     res = evaluate(model, sets[0].samples(args.split), sets)
     if args.json:
         print(json.dumps(res, indent=2))
@@ -109,12 +109,19 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--betas", type=_betas, default=tdef.betas,
                    help="Adam's beta1,beta2 (see model/config.py on the paper's 0.99,0.9)")
     p.add_argument("--weight-decay", type=float, default=tdef.weight_decay, dest="weight_decay")
+    p.add_argument("--text-encoder", default=None, dest="text_encoder", metavar="DIR",
+                   help="a local Hugging Face BERT folder (default: all-MiniLM-L6-v2)")
+    p.add_argument("--backbone", choices=["efficientnet-lite0", "resnet50"], default=tdef.backbone)
+    p.add_argument("--vision-weights", default=None, dest="vision_weights", metavar="FILE",
+                   help="torchvision ResNet-50 state dict (needed for --backbone resnet50)")
 
 
 def _model_kw(args) -> tuple[dict, dict]:
     return ({"dropout": args.dropout, "input_dropout": args.input_dropout,
              "branch_loss": args.branch_loss, "relation_head": args.relation_head},
-            {"betas": args.betas, "weight_decay": args.weight_decay})
+            {"betas": args.betas, "weight_decay": args.weight_decay,
+             "text_encoder": args.text_encoder, "backbone": args.backbone,
+             "vision_weights": args.vision_weights})
 
 
 def parser() -> argparse.ArgumentParser:

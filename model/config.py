@@ -70,4 +70,9 @@ class TrainConfig:
     patience: int = 5  # early stopping on validation top-1
     delta_c: int = 50  # context growth in pixels (paper's best on PFN-PIC)
     weight_decay: float = 0.0  # Adam's L2 penalty; the paper gives none
+    # Encoders (DESIGN §5): the defaults ship in wheels; the network's input widths follow
+    # whatever these produce (train.fit_dims), so bert-large or ResNet-50 need no other flag.
+    text_encoder: str | None = None  # a local Hugging Face BERT folder; None = all-MiniLM-L6-v2
+    backbone: str = "efficientnet-lite0"  # or "resnet50" (the paper's), with vision_weights
+    vision_weights: str | None = None  # a torchvision ResNet-50 state dict file
     float64: bool = False  # double precision: only for exact 1- vs N-process comparisons

@@ -10,7 +10,7 @@ import statistics
 from pathlib import Path
 
 from .config import TrainConfig, preset
-from .train import evaluate, load_checkpoint, load_sets, train
+from .train import encoder_kw, evaluate, load_checkpoint, load_sets, train
 
 PAPER_ORDER = ("mtcm", "lab", "lab+tab", "full")
 
@@ -37,7 +37,8 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
     feature_sets = {}
     for variant, seed, dc in combos:
         if dc not in feature_sets:
-            feature_sets[dc] = load_sets(roots, dc, progress)
+            feature_sets[dc] = load_sets(roots, dc, progress,
+                                         **encoder_kw(TrainConfig(**(train_kw or {}))))
         sets = feature_sets[dc]
         name = f"{variant}-dc{dc}-s{seed}"
         run_dir = out / "runs" / name

@@ -17,7 +17,7 @@ from scenegen.dataset import Dataset
 
 from .data import collate
 from .features import context_box
-from .train import load_checkpoint, load_sets
+from .train import encoder_kw, load_checkpoint, load_sets
 
 HEAT = np.array([255, 40, 40], dtype=np.float32)
 
@@ -32,10 +32,10 @@ def _font(size):
 def explain(checkpoint, root, out: str | Path, split: str | None = "test", n: int = 8,
             progress: bool = False) -> list[Path]:
     model, cfg, tcfg, _ = load_checkpoint(checkpoint)
-    sets = load_sets([root], tcfg.delta_c, progress)
+    sets = load_sets([root], tcfg.delta_c, progress, **encoder_kw(tcfg))
     samples = sets[0].samples(split)[:n]
     from .encoders import TextEncoder
-    tok = TextEncoder().tokenizer
+    tok = TextEncoder(tcfg.text_encoder).tokenizer
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = []

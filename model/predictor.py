@@ -35,6 +35,8 @@ class Predictor:
     @classmethod
     def from_checkpoint(cls, path: str | Path, **kw) -> "Predictor":
         model, cfg, tcfg, _ = load_checkpoint(path)
+        kw = {"text_path": tcfg.text_encoder, "backbone": tcfg.backbone,
+              "vision_weights": tcfg.vision_weights, **kw}  # the run's encoders unless overridden
         return cls(model, cfg, tcfg, **kw)
 
     def _scene(self, image: Image.Image, boxes: list, sources: list | None) -> dict:

@@ -101,13 +101,30 @@ def load_sets(roots, delta_c: int, progress: bool = True, **store_kw) -> list[Fe
             for i, r in enumerate(roots)]
 
 
+def encoder_kw(tcfg: TrainConfig) -> dict:
+    """The FeatureStore settings a run was trained with (stored in its checkpoint)."""
+    return {"text_path": tcfg.text_encoder, "backbone": tcfg.backbone,
+            "vision_weights": tcfg.vision_weights}
+
+
+def fit_dims(cfg: ModelConfig, sets: list[FeatureSet]) -> ModelConfig:
+    """The network's input widths from the features themselves (MiniLM 384 or bert-large 1024;
+    EfficientNet-Lite0 1280 + 64 or ResNet-50 2048 + 64; context 112 or 1024 channels)."""
+    f = sets[0].feats
+    text = next(iter(f["text"].values()))
+    target = next(iter(f["target"].values()))
+    context = next(iter(f["context"].values()))
+    return cfg.with_(text_dim=int(text.shape[1]), target_dim=int(target.shape[0]),
+                     context_channels=int(context.shape[0]), context_size=int(context.shape[1]))
+
+
 def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path,
           progress: bool = True, resume: bool = False, sets=None) -> dict:
     """Train on the train splits of ``roots``, validate on their val splits each epoch, keep
     the best checkpoint (``best.pt``) and the last (``last.pt``, for resume)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    sets = sets or load_sets(roots, tcfg.delta_c, progress)
+    sets = sets or load_sets(roots, tcfg.delta_c, progress, **encoder_kw(tcfg))
     # Seed after the features: building a cache loads encoders, which draws from torch's RNG,
     # and a run must not depend on whether its features were cached already.
     gen = seed_everything(tcfg.seed)
@@ -116,6 +133,7 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
     if not train_s:
         raise ValueError("no training samples: the datasets have no train-split instructions "
                          "(run `scenegen instruct` or import PFN-PIC)")
+    cfg = fit_dims(cfg, sets)
     model, criterion = build(cfg)
     if tcfg.float64:
         model.double()
@@ -210,7 +228,7 @@ def load_checkpoint(path):
 def predict(checkpoint, root, run: str, split: str | None = "test", progress: bool = True) -> Path:
     """Write predictions/<run>.jsonl for the dataset's instructions (one split or all)."""
     model, cfg, tcfg, _ = load_checkpoint(checkpoint)
-    (fs,) = load_sets([root], tcfg.delta_c, progress)
+    (fs,) = load_sets([root], tcfg.delta_c, progress, **encoder_kw(tcfg))
     samples = fs.samples(split)
     records = []
     from .features import source_slot

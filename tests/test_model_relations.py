@@ -3,6 +3,7 @@ histogram and letterboxed crops behind f_t, and the relation head over the other
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 from PIL import Image
 
@@ -108,3 +109,12 @@ def test_relation_head_learns_what_one_candidate_cannot_tell():
     with torch.no_grad():
         acc = float((head(f_t, x_r, owner, lang).view(B, n).argmax(1) == target).float().mean())
     assert acc > 0.8, acc  # chance is 1 / 5
+
+
+def test_cli_refuses_bad_adam_betas(capsys):
+    from model.cli import main
+    for bad in ("1,2", "0.9", "a,b"):
+        with pytest.raises(SystemExit) as e:
+            main(["train", "nowhere", "--out", "x", "--betas", bad])
+        assert e.value.code == 2
+        assert "--betas" in capsys.readouterr().err

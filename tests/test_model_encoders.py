@@ -1,0 +1,78 @@
+"""The paper's encoders in place of the shipped ones: a user's torchvision ResNet-50 weights file
+and a local Hugging Face BERT folder.  Neither ships with any package (DESIGN §5), so the test
+writes both itself — real architectures, seeded random weights — and checks that training, eval
+and the Predictor pick them up and size the network from what they produce."""
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from model.cli import main as mtcm
+from model.predictor import Predictor
+from model.train import load_checkpoint
+from scenegen.cli import main as scenegen
+from scenegen.dataset import Dataset
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    out = tmp_path_factory.mktemp("encoders") / "tiny"
+    assert scenegen(["--scenes", "6", "--out", str(out), "--width", "160", "--height", "120",
+                     "--box-objects", "4-5", "--instructions", "1", "--quiet", "--workers", "1",
+                     "--seed", "2"]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def resnet_file(tmp_path_factory):
+    import torchvision
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("weights") / "resnet50.pth"
+    torch.save(torchvision.models.resnet50().state_dict(), path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def bert_folder(tmp_path_factory):
+    from transformers import AutoTokenizer, BertConfig, BertModel
+
+    from model.encoders import default_text_path
+    path = tmp_path_factory.mktemp("bert") / "bert-small"
+    tok = AutoTokenizer.from_pretrained(default_text_path(), local_files_only=True)
+    torch.manual_seed(0)
+    BertModel(BertConfig(vocab_size=tok.vocab_size, hidden_size=64, num_hidden_layers=1,
+                         num_attention_heads=2, intermediate_size=128)).save_pretrained(path)
+    tok.save_pretrained(path)
+    return path
+
+
+def test_resnet50_and_a_bert_folder_train_eval_and_predict(tiny, resnet_file, bert_folder,
+                                                           tmp_path, capsys):
+    run = tmp_path / "run"
+    assert mtcm(["train", str(tiny), "--out", str(run), "--epochs", "1", "--quiet",
+                 "--backbone", "resnet50", "--vision-weights", str(resnet_file),
+                 "--text-encoder", str(bert_folder)]) == 0
+    _, cfg, tcfg, _ = load_checkpoint(run / "best.pt")
+    assert (cfg.text_dim, cfg.target_dim, cfg.context_channels) == (64, 2048 + 64, 1024)
+    assert tcfg.backbone == "resnet50" and tcfg.vision_weights == str(resnet_file)
+    capsys.readouterr()
+    assert mtcm(["eval", str(run / "best.pt"), str(tiny), "--split", "all", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["n"] > 0
+    ds = Dataset(tiny)
+    scene = ds.scenes()[0]
+    p = Predictor.from_checkpoint(run / "best.pt")
+    assert p.vision.backbone == "resnet50" and p.text.dim == 64
+    out = p.predict(ds.image_path(scene), [o["bbox"] for o in scene["objects"]], "the red cup")
+    assert len(out["ranking"]) == len(scene["objects"])
+
+
+def test_missing_encoder_files_are_named(tiny, tmp_path, capsys):
+    assert mtcm(["train", str(tiny), "--out", str(tmp_path / "a"), "--backbone", "resnet50",
+                 "--quiet"]) == 2
+    assert "--vision-weights" in capsys.readouterr().err
+    missing = tmp_path / "no-such-bert"
+    assert mtcm(["train", str(tiny), "--out", str(tmp_path / "b"), "--text-encoder",
+                 str(missing), "--quiet"]) == 2
+    assert str(missing) in capsys.readouterr().err
