@@ -55,13 +55,29 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
             print(f"{name}: test top-1 {res['top1']:.4f}")
     sets = next(iter(feature_sets.values()))
     test = [s for fs in sets for s in fs.samples(split)]
-    chance = {"all": statistics.mean(1 / len(s.scene["objects"]) for s in test) if test
-              else float("nan")}
-    for layout in sorted({s.scene["layout"] for s in test}):
-        chance[layout] = statistics.mean(1 / len(s.scene["objects"]) for s in test
-                                         if s.scene["layout"] == layout)
-    write_tables(rows, chance, out)
+    write_tables(rows, *baselines(test), out)
     return rows
+
+
+def baselines(test) -> tuple[dict, dict]:
+    """Exact expected top-1, overall ("all") and per layout, of two reference choosers: random
+    among the scene's candidates, and the symbolic resolver's oracle, which guesses among the
+    candidates an instruction's frame fits (``matches``): the ceiling that ambiguous
+    instructions leave.  The oracle covers only instructions that carry ``matches``."""
+    groups = {"all": test}
+    for layout in sorted({s.scene["layout"] for s in test}):
+        groups[layout] = [s for s in test if s.scene["layout"] == layout]
+
+    def oracle(s):
+        m = s.instruction["matches"]
+        return (s.scene["objects"][s.target]["object_id"] in m) / len(m) if m else 0.0
+
+    chance = {k: statistics.mean(1 / len(s.scene["objects"]) for s in g) if g else float("nan")
+              for k, g in groups.items()}
+    ceiling = {k: statistics.mean(oracle(s) for s in with_m)
+               for k, g in groups.items()
+               if (with_m := [s for s in g if s.instruction.get("matches") is not None])}
+    return chance, ceiling
 
 
 def _mean_sd(xs: list[float]) -> str:
@@ -72,8 +88,9 @@ def _mean_sd(xs: list[float]) -> str:
     return f"{100 * statistics.mean(xs):.1f} ± {100 * statistics.stdev(xs):.2f}"
 
 
-def write_tables(rows: list[dict], chance: dict, out: Path) -> None:
-    """chance: the random baseline overall ("all") and per layout."""
+def write_tables(rows: list[dict], chance: dict, ceiling: dict, out: Path) -> None:
+    """chance / ceiling: the random and resolver-oracle baselines overall ("all") and per
+    layout (``baselines``); ceiling may be empty (no instruction carries ``matches``)."""
     out.mkdir(parents=True, exist_ok=True)
     fields = list(dict.fromkeys(k for r in rows for k in r))
     with open(out / "results.csv", "w", newline="") as f:
@@ -92,6 +109,10 @@ def write_tables(rows: list[dict], chance: dict, out: Path) -> None:
              "| method | runs | " + " | ".join(cols) + " |", "|---|---|" + "---|" * len(cols),
              f"| random choice | exact | {100 * chance['all']:.1f} | "
              + " | ".join(f"{100 * chance[k]:.1f}" for k in layouts) + " | |"]
+    if "all" in ceiling:
+        lines.append(f"| resolver oracle (ceiling) | exact | {100 * ceiling['all']:.1f} | "
+                     + " | ".join(f"{100 * ceiling[k]:.1f}" if k in ceiling else "–"
+                                  for k in layouts) + " | |")
     for v, rs in main.items():
         if rs:
             cells = [_mean_sd([r["top1"] for r in rs]),

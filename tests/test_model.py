@@ -282,6 +282,11 @@ def test_experiment_writes_paper_style_tables(tiny, tmp_path):
     assert "top-1 boxes" in md and all(0 <= float(r["top1_boxes"]) <= 1 for r in rows)
     n = [s for s in Dataset(tiny).instructions() if s["split"] == "test"]
     assert all(int(r["n"]) == len(n) for r in rows)
+    scenes = Dataset(tiny).scene_index()
+    oracle = sum((s["target_id"] in s["matches"]) / len(s["matches"]) for s in n) / len(n)
+    chance = sum(1 / len(scenes[s["scene_id"]]["objects"]) for s in n) / len(n)
+    assert f"| resolver oracle (ceiling) | exact | {100 * oracle:.1f} |" in md
+    assert f"| random choice | exact | {100 * chance:.1f} |" in md
 
 
 def test_experiment_plan():
