@@ -4,7 +4,7 @@ from __future__ import annotations
 import os
 import random
 from collections import Counter, defaultdict
-from dataclasses import asdict
+from dataclasses import asdict, fields
 from pathlib import Path
 
 import numpy as np
@@ -217,6 +217,11 @@ def save(path, model, cfg, tcfg, roots, epoch, best, history, opt=None, stale=0,
 
 def load_checkpoint(path):
     ck = torch.load(path, weights_only=False)
+    for name, cls in (("config", ModelConfig), ("train", TrainConfig)):
+        unknown = set(ck[name]) - {f.name for f in fields(cls)}
+        if unknown:  # written by a newer fetchlab: refuse rather than guess what they meant
+            raise ValueError(f"checkpoint {path} has {cls.__name__} settings this version does "
+                             f"not know: {', '.join(sorted(unknown))}; upgrade fetchlab")
     cfg = ModelConfig(**ck["config"])
     model, _ = build(cfg)
     model.load_state_dict(ck["model"])

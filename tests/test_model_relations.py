@@ -118,3 +118,16 @@ def test_cli_refuses_bad_adam_betas(capsys):
             main(["train", "nowhere", "--out", "x", "--betas", bad])
         assert e.value.code == 2
         assert "--betas" in capsys.readouterr().err
+
+
+def test_a_checkpoint_from_a_newer_version_is_refused_by_name(tmp_path, capsys):
+    from model.cli import main
+    from model.config import TrainConfig
+    from dataclasses import asdict
+    model, _ = build(ModelConfig())
+    path = tmp_path / "future.pt"
+    torch.save({"model": model.state_dict(), "config": ModelConfig().to_dict(),
+                "train": {**asdict(TrainConfig()), "warp_drive": True}}, path)
+    assert main(["eval", str(path), str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "warp_drive" in err and "TrainConfig" in err
