@@ -69,10 +69,11 @@ def _explain(args) -> int:
 
 def _experiment(args) -> int:
     from .experiment import run_protocol
+    model_kw, train_kw = _model_kw(args)
     rows = run_protocol(args.datasets, args.out, tuple(args.variants.split(",")),
                         tuple(range(args.seeds)), tuple(int(x) for x in args.delta_c.split(",")),
                         args.epochs, args.preset, args.split, progress=not args.quiet,
-                        model_kw=_model_kw(args)[0], train_kw=_model_kw(args)[1])
+                        model_kw=model_kw, train_kw=train_kw)
     print(f"mtcm experiment: {len(rows)} runs; tables in {args.out}/tables.md and results.csv")
     return 0
 

@@ -20,7 +20,7 @@ import torch
 from PIL import Image
 
 from .features import context_box, relation_vector, source_slot
-from .train import load_checkpoint
+from .train import encoder_kw, load_checkpoint
 
 
 class Predictor:
@@ -35,8 +35,7 @@ class Predictor:
     @classmethod
     def from_checkpoint(cls, path: str | Path, **kw) -> "Predictor":
         model, cfg, tcfg, _ = load_checkpoint(path)
-        kw = {"text_path": tcfg.text_encoder, "backbone": tcfg.backbone,
-              "vision_weights": tcfg.vision_weights, **kw}  # the run's encoders unless overridden
+        kw = {**encoder_kw(tcfg), **kw}  # the run's encoders unless overridden
         return cls(model, cfg, tcfg, **kw)
 
     def _scene(self, image: Image.Image, boxes: list, sources: list | None) -> dict:
