@@ -21,7 +21,7 @@ def _train(args) -> int:
     from .train import train
     model_kw, train_kw = _model_kw(args)
     cfg = preset(args.preset, variant=args.variant, norm=args.norm, **model_kw)
-    tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
+    tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, seed=args.seed,
                        patience=args.patience, delta_c=args.delta_c, float64=args.float64,
                        **train_kw)
     result = train(args.datasets, cfg, tcfg, args.out, progress=not args.quiet, resume=args.resume)
@@ -107,6 +107,8 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--relation-head", action=argparse.BooleanOptionalAction,
                    default=mdef.relation_head, dest="relation_head",
                    help="score landmarks and like-object comparisons (model/network.py)")
+    p.add_argument("--lr", type=float, default=tdef.lr, help="Adam's learning rate "
+                   "(see model/config.py on the paper's 2e-4)")
     p.add_argument("--betas", type=_betas, default=tdef.betas,
                    help="Adam's beta1,beta2 (see model/config.py on the paper's 0.99,0.9)")
     p.add_argument("--weight-decay", type=float, default=tdef.weight_decay, dest="weight_decay")
@@ -120,7 +122,7 @@ def _model_options(p: argparse.ArgumentParser) -> None:
 def _model_kw(args) -> tuple[dict, dict]:
     return ({"dropout": args.dropout, "input_dropout": args.input_dropout,
              "branch_loss": args.branch_loss, "relation_head": args.relation_head},
-            {"betas": args.betas, "weight_decay": args.weight_decay,
+            {"lr": args.lr, "betas": args.betas, "weight_decay": args.weight_decay,
              "text_encoder": args.text_encoder, "backbone": args.backbone,
              "vision_weights": args.vision_weights})
 
@@ -138,7 +140,6 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--epochs", type=int, default=30)
     p.add_argument("--batch-size", type=int, default=32, dest="batch_size")
-    p.add_argument("--lr", type=float, default=2e-4)
     p.add_argument("--patience", type=int, default=5)
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
     p.add_argument("--norm", choices=["batch", "layer"], default="batch",

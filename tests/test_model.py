@@ -273,7 +273,10 @@ def test_experiment_writes_paper_style_tables(tiny, tmp_path):
     from model.cli import main as mtcm
     out = tmp_path / "exp"
     assert mtcm(["experiment", str(tiny), "--out", str(out), "--variants", "mtcm,full",
-                 "--seeds", "2", "--delta-c", "0,50", "--epochs", "1", "--quiet"]) == 0
+                 "--seeds", "2", "--delta-c", "0,50", "--epochs", "1", "--lr", "5e-4",
+                 "--betas", "0.8,0.95", "--quiet"]) == 0
+    ck = torch.load(out / "runs" / "full-dc0-s1" / "best.pt", weights_only=False)
+    assert ck["train"]["lr"] == 5e-4 and tuple(ck["train"]["betas"]) == (0.8, 0.95)
     rows = list(__import__("csv").DictReader(open(out / "results.csv")))
     assert {(r["variant"], r["delta_c"]) for r in rows} == {("mtcm", "50"), ("full", "50"), ("full", "0")}
     assert len(rows) == 6
