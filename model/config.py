@@ -62,8 +62,8 @@ def preset(name: str, **overrides) -> ModelConfig:
 class TrainConfig:
     epochs: int = 30
     batch_size: int = 32  # paper: 128 (PFN-PIC), 64 (WRS-PV); smaller suits small datasets
-    lr: float = 1e-3  # paper: Adam 2e-4 at batch 128; at batch 32 here 2e-4 is too slow (val
-    # top-1 after 4 epochs, full, seed 0: 0.597 at 2e-4, 0.643 at 1e-3, 0.613 at 3e-3); --lr 2e-4
+    lr: float = 1e-3  # paper: 2e-4 at batch 128 for 100 epochs, too slow for a CPU run's few
+    # epochs (val top-1 after 4, full, seed 0: 0.597 at 2e-4, 0.643 at 1e-3, 0.613 at 3e-3)
     betas: tuple[float, float] = (0.9, 0.99)  # the paper prints (0.99, 0.9), which breaks
     # Adam's beta1 < sqrt(beta2) condition; measured: a 15-epoch run diverged at epoch 13 and the
     # source term stalled (J_src 1.2 after 4 epochs vs 0.29 with these).  --betas 0.99,0.9 restores
