@@ -104,6 +104,9 @@ def _model_options(p: argparse.ArgumentParser) -> None:
                    help="dropout on the branch outputs entering the perception MLPs")
     p.add_argument("--branch-loss", choices=["embedding", "triplet"], default=mdef.branch_loss,
                    dest="branch_loss", help="form of J_l, J_t, J_c (see model/loss.py)")
+    p.add_argument("--negative-k", choices=["instruction", "candidate"], default=mdef.negative_k,
+                   dest="negative_k", help="J_p's second negative: another object's instruction "
+                   "(the paper) or a random candidate (see model/loss.py)")
     p.add_argument("--relation-head", action=argparse.BooleanOptionalAction,
                    default=mdef.relation_head, dest="relation_head",
                    help="score landmarks and like-object comparisons (model/network.py)")
@@ -121,7 +124,8 @@ def _model_options(p: argparse.ArgumentParser) -> None:
 
 def _model_kw(args) -> tuple[dict, dict]:
     return ({"dropout": args.dropout, "input_dropout": args.input_dropout,
-             "branch_loss": args.branch_loss, "relation_head": args.relation_head},
+             "branch_loss": args.branch_loss, "relation_head": args.relation_head,
+             "negative_k": args.negative_k},
             {"lr": args.lr, "betas": args.betas, "weight_decay": args.weight_decay,
              "text_encoder": args.text_encoder, "backbone": args.backbone,
              "vision_weights": args.vision_weights})

@@ -2,6 +2,7 @@
 features only."""
 from __future__ import annotations
 
+import random
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +18,9 @@ class Sample:
     scene: dict
     target: int  # index of the target among scene["objects"]
     source: int  # source slot of the target
+    # Instructions of the same image that name another object and do not fit this target
+    # (J_p's instruction negative, ``negative_instructions``).
+    negatives: tuple[str, ...] = ()
 
 
 class FeatureSet:
@@ -29,7 +33,7 @@ class FeatureSet:
         self.index = index
 
     def samples(self, split: str | None) -> list[Sample]:
-        out = []
+        records = []
         for r in self.store.ds.instructions():
             scene = self.scenes.get(r["scene_id"])
             if scene is None or (split and r["split"] != split):
@@ -37,18 +41,49 @@ class FeatureSet:
             ids = [o["object_id"] for o in scene["objects"]]
             if r["target_id"] not in ids or r["instruction_id"] not in self.feats["text"]:
                 continue
-            out.append(Sample(self.index, r, scene, ids.index(r["target_id"]),
-                              source_slot(scene, r["source_id"])))
-        return out
+            records.append((r, scene, ids.index(r["target_id"])))
+        by_scene: dict[str, list[dict]] = {}
+        for r, _, _ in records:
+            by_scene.setdefault(r["scene_id"], []).append(r)
+        return [Sample(self.index, r, scene, t, source_slot(scene, r["source_id"]),
+                       negative_instructions(r, by_scene[r["scene_id"]]))
+                for r, scene, t in records]
+
+
+def negative_instructions(r: dict, same_scene: list[dict]) -> tuple[str, ...]:
+    """Instructions of r's image (and split) for another target that r's target does not also
+    fit: an ambiguous "the cup" whose ``matches`` hold r's target is no negative for it."""
+    return tuple(o["instruction_id"] for o in same_scene
+                 if o["target_id"] != r["target_id"]
+                 and r["target_id"] not in (o.get("matches") or ()))
+
+
+def _tokens(texts: list[np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:
+    T = max(len(t) for t in texts)
+    tokens = np.zeros((len(texts), T, texts[0].shape[1]), dtype=np.float32)  # (B, T, D) zero-padded
+    for i, t in enumerate(texts):
+        tokens[i, : len(t)] = t
+    return torch.from_numpy(tokens), torch.tensor([len(t) for t in texts])
+
+
+def collate_negatives(samples: list[Sample], sets: list["FeatureSet"],
+                      seeds: list[int]) -> dict[str, torch.Tensor]:
+    """One negative instruction per sample, drawn from the sample's own seed (so that it does
+    not depend on how a batch is split over processes).  A sample without one gets its own
+    instruction as a placeholder and ``neg_has`` False."""
+    texts, has = [], []
+    for s, seed in zip(samples, seeds):
+        pick = (random.Random(seed ^ 0x5EED).choice(s.negatives) if s.negatives
+                else s.instruction["instruction_id"])
+        texts.append(sets[s.dataset].feats["text"][pick])
+        has.append(bool(s.negatives))
+    tokens, lengths = _tokens(texts)
+    return {"neg_tokens": tokens, "neg_lengths": lengths, "neg_has": torch.tensor(has)}
 
 
 def collate(samples: list[Sample], sets: list[FeatureSet]) -> dict[str, torch.Tensor]:
     texts = [sets[s.dataset].feats["text"][s.instruction["instruction_id"]] for s in samples]
-    T = max(len(t) for t in texts)
-    D = texts[0].shape[1]
-    tokens = np.zeros((len(samples), T, D), dtype=np.float32)  # (B, T, D) zero-padded
-    for i, t in enumerate(texts):
-        tokens[i, : len(t)] = t
+    tokens, lengths = _tokens(texts)
     f_t, f_c, x_r, owner, slots = [], [], [], [], []
     for b, s in enumerate(samples):
         fs = sets[s.dataset].feats
@@ -59,10 +94,10 @@ def collate(samples: list[Sample], sets: list[FeatureSet]) -> dict[str, torch.Te
             x_r.append(fs["relation"][key])
             owner.append(b)
             slots.append(source_slot(s.scene, o["source_id"]))
-    return {"tokens": torch.from_numpy(tokens),
-            "lengths": torch.tensor([len(t) for t in texts]),
+    return {"tokens": tokens,
+            "lengths": lengths,
             "f_t": torch.from_numpy(np.stack(f_t).astype(np.float32)),  # (M, Dt)
-            "f_c": torch.from_numpy(np.stack(f_c).astype(np.float32)),  # (M, C, h, w)
+            "f_c": torch.from_numpy(np.ascontiguousarray(np.stack(f_c), np.float32)),  # (M, C, h, w)
             "x_r": torch.from_numpy(np.stack(x_r)),  # (M, R)
             "owner": torch.tensor(owner),  # (M,)
             "target": torch.tensor([s.target for s in samples]),  # (B,) index within the sample

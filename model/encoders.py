@@ -130,7 +130,10 @@ class VisionEncoder:
             h = n._swish(n._bn0(n._conv_stem(x)))
             for i, block in enumerate(n._blocks[: self.context_block + 1]):
                 h = block(h)  # stops inside the network: a spatial map, (N, 112, 8, 8)
-        return h.numpy().astype(np.float16)
+        # oneDNN hands back a channels-last map; stored as is, np.stack kept those strides and
+        # the nCAB convs took another kernel than on a reloaded (C-ordered) cache: a run that
+        # built its caches trained differently from one that loaded them (measured, now tested)
+        return np.ascontiguousarray(h.numpy()).astype(np.float16)
 
 
 def _file_digest(path: str) -> str:

@@ -15,6 +15,7 @@ import torch.nn.functional as F
 
 
 BRANCH_FORMS = ("embedding", "triplet")
+NEGATIVE_K = ("instruction", "candidate")
 
 
 class MTCMLoss(nn.Module):
@@ -24,12 +25,17 @@ class MTCMLoss(nn.Module):
     "triplet" (the default): relu(m - s+ + s-), the paper's equation for J, the form of J_p,
     whose gradient at that point still separates."""
 
-    def __init__(self, weights: dict, margin: float, branch_form: str = "triplet"):
+    def __init__(self, weights: dict, margin: float, branch_form: str = "triplet",
+                 negative_k: str = "instruction"):
         super().__init__()
         if branch_form not in BRANCH_FORMS:
             raise ValueError(f"branch_form must be one of {', '.join(BRANCH_FORMS)}, "
                              f"got {branch_form!r}")
+        if negative_k not in NEGATIVE_K:
+            raise ValueError(f"negative_k must be one of {', '.join(NEGATIVE_K)}, "
+                             f"got {negative_k!r}")
         self.weights, self.margin, self.branch_form = dict(weights), margin, branch_form
+        self.negative_k = negative_k
 
     @staticmethod
     def negatives(score: torch.Tensor, owner: torch.Tensor, target: torch.Tensor,
@@ -65,10 +71,18 @@ class MTCMLoss(nn.Module):
         loss = d_pos + F.relu(self.margin - d_neg) * has
         return loss.mean()
 
-    def loss_p(self, out, pos, j, k, has):
+    def loss_p(self, out, pos, j, k, has, neg_has=None):
+        """The paper's two terms: instruction i against candidate j of its image, and the
+        instruction of another object k of the image against target i, f(g1(k), g2(i)), when
+        ``out`` carries it (``l_neg``; where a sample has no such instruction, or with
+        negative_k "candidate", instruction i against candidate k instead)."""
         s = out["score"]
         lj = F.relu(self.margin - s[pos] + s[j]) * has
         lk = F.relu(self.margin - s[pos] + s[k]) * has
+        if self.negative_k == "instruction" and "l_neg" in out and neg_has is not None:
+            v = out["v"][pos]  # (B, E): each sample's target
+            s_ii, s_ki = (v * out["l"]).sum(1), (v * out["l_neg"]).sum(1)  # (B,)
+            lk = torch.where(neg_has, F.relu(self.margin - s_ii + s_ki), lk)
         return (lj + lk).mean()
 
     def loss_l(self, out, pos, j, k, has, owner):
@@ -88,12 +102,14 @@ class MTCMLoss(nn.Module):
     def loss_src(self, out, pos, source):
         return F.cross_entropy(out["source_logits"][pos], source)
 
-    def forward(self, out, owner, target, source, seeds=None, pairs=None) -> dict[str, torch.Tensor]:
-        """``pairs`` = (pos, j, k, has) already mined (``train.mine_negatives``); else mined here."""
+    def forward(self, out, owner, target, source, seeds=None, pairs=None,
+                neg_has=None) -> dict[str, torch.Tensor]:
+        """``pairs`` = (pos, j, k, has) already mined (``train.mine_negatives``); else mined here.
+        ``neg_has`` (B,): which samples' ``out["l_neg"]`` is a real negative instruction."""
         pos, j, k, has = pairs if pairs is not None else self.negatives(out["score"], owner,
                                                                         target, seeds)
         has = has.float()
-        losses = {"p": self.loss_p(out, pos, j, k, has),
+        losses = {"p": self.loss_p(out, pos, j, k, has, neg_has),
                   "l": self.loss_l(out, pos, j, k, has, owner),
                   "t": self.loss_t(out, pos, j, k, has, owner),
                   "c": self.loss_c(out, pos, j, k, has, owner),

@@ -175,15 +175,28 @@ class MTCMAB(nn.Module):
         self.relation = (RelationHead(cfg.target_dim, cfg.relation_dim, cfg.embed_dim)
                          if cfg.relation_head else None)
 
-    def forward(self, tokens, lengths, f_t, f_c, x_r, owner, keep=None):
+    def language(self, tokens, lengths):
+        o_l, a_l = self.lab(tokens, lengths)  # (B, Dlab)
+        return F.normalize(self.linguistic(self.drop_in(o_l)), dim=1), o_l, a_l  # l: (B, E)
+
+    def forward(self, tokens, lengths, f_t, f_c, x_r, owner, keep=None, neg_tokens=None,
+                neg_lengths=None):
         """tokens (B, T, Dl); f_t (M, Dt), f_c (M, C, h, w), x_r (M, R) for all M candidates of
         the batch; owner (M,) = the sample each candidate belongs to.  ``keep`` (sorted indices):
         the candidates to score; the relation head still sees all of them, the other branches
-        run on the kept ones only (training's mined sub-batch)."""
+        run on the kept ones only (training's mined sub-batch).  ``neg_tokens`` (B, T', Dl):
+        one other instruction of each sample's image, embedded as ``l_neg`` for J_p."""
         x_r = x_r[:, : self.relation_dim]  # checkpoints from before the in-source ranks use 10
         f_t = f_t[:, : self.target_dim]  # and those from before the colour histogram 1280
-        o_l, a_l = self.lab(tokens, lengths)  # (B, Dlab)
-        lang = F.normalize(self.linguistic(self.drop_in(o_l)), dim=1)  # (B, E)
+        B, l_neg = tokens.shape[0], None
+        if neg_tokens is not None:  # one pass, so batch norm sees both as one batch
+            T = max(tokens.shape[1], neg_tokens.shape[1])
+            pad = lambda x: F.pad(x, (0, 0, 0, T - x.shape[1]))  # noqa: E731  (B, T, Dl)
+            both, o_both, a_both = self.language(torch.cat([pad(tokens), pad(neg_tokens)]),
+                                                 torch.cat([lengths, neg_lengths]))
+            lang, l_neg, o_l, a_l = both[:B], both[B:], o_both[:B], a_both[:B]  # (B, E) ...
+        else:
+            lang, o_l, a_l = self.language(tokens, lengths)  # (B, E), (B, Dlab)
         bonus = 0.0
         if self.relation is not None:
             bonus = self.relation(f_t, x_r, owner, lang)  # (M,)
@@ -196,7 +209,8 @@ class MTCMAB(nn.Module):
         v = F.normalize(self.visual(vis_in), dim=1)  # (M, E)
         score = (v * lang[owner]).sum(dim=1) + bonus  # (M,) cosine similarity (+ relations)
         src_logits = self.source(torch.cat([v, lang[owner]], dim=1))  # (M, S)
-        return {"score": score, "source_logits": src_logits, "v": v, "l": lang,
+        out = {} if l_neg is None else {"l_neg": l_neg}
+        return {**out, "score": score, "source_logits": src_logits, "v": v, "l": lang,
                 "e_l": F.normalize(self.proj_l(o_l), dim=1),
                 "e_t": F.normalize(self.proj_t(o_t), dim=1),
                 "e_c": F.normalize(self.proj_c(o_c), dim=1),
@@ -211,4 +225,4 @@ def build(cfg: ModelConfig):
     from .loss import MTCMLoss
     weights = {k: (w if k in ("p", "src") or k in BRANCH_TERMS[cfg.variant] else 0.0)
                for k, w in cfg.weights.items()}
-    return MTCMAB(cfg), MTCMLoss(weights, cfg.margin, cfg.branch_loss)
+    return MTCMAB(cfg), MTCMLoss(weights, cfg.margin, cfg.branch_loss, cfg.negative_k)

@@ -14,7 +14,7 @@ from tqdm import tqdm
 from scenegen.dataset import Dataset
 
 from .config import ModelConfig, TrainConfig
-from .data import FeatureSet, Sample, collate, subset
+from .data import FeatureSet, Sample, collate, collate_negatives, subset
 from .features import FeatureStore
 from .network import build
 
@@ -29,8 +29,10 @@ def seed_everything(seed: int) -> torch.Generator:
 
 def forward(model, batch, keep=None):
     dtype = next(model.parameters()).dtype  # features are float32; a float64 model casts them
+    neg = batch.get("neg_tokens")
     return model(batch["tokens"].to(dtype), batch["lengths"], batch["f_t"].to(dtype),
-                 batch["f_c"].to(dtype), batch["x_r"].to(dtype), batch["owner"], keep)
+                 batch["f_c"].to(dtype), batch["x_r"].to(dtype), batch["owner"], keep,
+                 None if neg is None else neg.to(dtype), batch.get("neg_lengths"))
 
 
 def mine_negatives(model, criterion, batch, seeds):
@@ -167,8 +169,10 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
             batch = collate(chunk, sets)
             seeds = [tcfg.seed * 1_000_003 + epoch * 100_003 + q for q in mine]
             keep, small, pairs = mine_negatives(model, criterion, batch, seeds)
+            if criterion.negative_k == "instruction":
+                batch.update(collate_negatives(chunk, sets, seeds))
             losses = criterion(forward(net, batch, keep), small["owner"], None, small["source"],
-                               pairs=pairs)
+                               pairs=pairs, neg_has=batch.get("neg_has"))
             opt.zero_grad()
             # Scaled so that DDP's average over processes is the global batch's mean gradient.
             (losses["total"] * (len(mine) * world / len(positions))).backward()

@@ -132,3 +132,20 @@ class Actions:
 @pytest.fixture
 def actions(app):
     return Actions(app)
+
+
+@pytest.fixture(scope="session")
+def tiny(tmp_path_factory):
+    """Ten small boxes scenes with two templated instructions per target, for the model tests
+    (test_model_encoders.py has its own, module-scoped)."""
+    out = tmp_path_factory.mktemp("model") / "tiny"
+    assert main(["--scenes", "10", "--out", str(out), "--width", "160", "--height", "120",
+                 "--box-objects", "4-6", "--instructions", "2", "--quiet", "--workers", "1",
+                 "--seed", "4"]) == 0
+    return out
+
+
+@pytest.fixture(scope="session")
+def sets(tiny):
+    from model.train import load_sets
+    return load_sets([tiny], 50, progress=False)

@@ -12,23 +12,8 @@ from model.config import ModelConfig, TrainConfig
 from model.data import collate
 from model.features import FeatureStore
 from model.network import LAB, NCAB, TAB, build
-from model.train import evaluate, forward, load_checkpoint, load_sets, seed_everything, train
-from scenegen.cli import main as scenegen
+from model.train import evaluate, forward, load_checkpoint, seed_everything, train
 from scenegen.dataset import Dataset, validate_dataset
-
-
-@pytest.fixture(scope="session")
-def tiny(tmp_path_factory):
-    out = tmp_path_factory.mktemp("model") / "tiny"
-    assert scenegen(["--scenes", "10", "--out", str(out), "--width", "160", "--height", "120",
-                     "--box-objects", "4-6", "--instructions", "2", "--quiet", "--workers", "1",
-                     "--seed", "4"]) == 0
-    return out
-
-
-@pytest.fixture(scope="session")
-def sets(tiny):
-    return load_sets([tiny], 50, progress=False)
 
 
 def batch_of(sets, n=6, split="train"):
@@ -179,6 +164,20 @@ def test_seeded_training_is_deterministic_and_checkpoints_round_trip(tiny, sets,
           progress=False, sets=sets)
     r3 = train([tiny], ModelConfig(), tcfg, tmp_path / "c", progress=False, resume=True, sets=sets)
     assert r3["history"] == r1["history"]
+
+
+def test_a_run_that_builds_its_caches_trains_like_one_that_loads_them(tiny, tmp_path):
+    """Freshly computed features must be laid out as reloaded ones: a channels-last context map
+    once made the nCAB convs take another kernel, so the first run on a dataset differed."""
+    ds = tmp_path / "fresh"
+    shutil.copytree(tiny, ds, ignore=shutil.ignore_patterns(".cache"))
+    tcfg = TrainConfig(epochs=1, batch_size=8, seed=5)
+    first = train([ds], ModelConfig(), tcfg, tmp_path / "a", progress=False)
+    assert (ds / ".cache" / "features").is_dir()
+    again = train([ds], ModelConfig(), tcfg, tmp_path / "b", progress=False)
+    assert first["history"] == again["history"]
+    built = FeatureStore(ds, 25, progress=False).load()["context"]  # computed in this process
+    assert all(v.flags["C_CONTIGUOUS"] for v in built.values())
 
 
 def test_cache_invalidation(tiny, sets, tmp_path):
