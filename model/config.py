@@ -33,7 +33,7 @@ class ModelConfig:
     # embedding form, collapsed to the margin from epoch 3 in every measured run)
     negative_k: str = "instruction"  # J_p's second term, as in the paper: another object's
     # instruction against the target, f(g1(k), g2(i)); "candidate": instruction i against a
-    # random candidate k, the form the first three protocols ran with
+    # random candidate k, the form the first two protocols ran with
     weights: dict = field(default_factory=lambda: {"c": 1.0, "t": 1.0, "l": 1.0, "p": 1.0,
                                                    "src": 0.1})  # the paper's lambdas
 
