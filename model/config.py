@@ -13,7 +13,7 @@ class ModelConfig:
     target_dim: int = 1344  # EfficientNet-Lite0 final features, pooled (1280) + colour (64)
     context_channels: int = 112  # EfficientNet-Lite0 block 10: an inner block, as nCAB wants
     context_size: int = 8  # its spatial map for a 128 px context crop
-    relation_dim: int = 13  # see features.relation_vector
+    relation_dim: int = 22  # see features.relation_vector (13 before the source slot)
     lstm_hidden: int = 128  # paper: 1024; 128 trains in minutes on 2 cores
     lstm_layers: int = 2  # paper: 3
     lab_channels: int = 8  # paper: [1x1024x6] x 4 conv layers

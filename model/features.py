@@ -20,6 +20,7 @@ from scenegen.dataset import INSTRUCTIONS, SCENES, Dataset
 
 TARGET_VERSION = "letterbox160+colour64"  # how target crops become f_t (encoders.VisionEncoder)
 BOX_SLOTS = {"tl": 0, "tr": 1, "bl": 2, "br": 3}
+N_SOURCE_SLOTS = 9  # the four boxes, then up to five furniture pieces (source_slot)
 
 
 def file_digest(path: Path) -> str:
@@ -44,7 +45,11 @@ def context_box(bbox, delta_c: int, width: int, height: int) -> tuple[int, int, 
 def relation_vector(scene: dict, obj: dict) -> np.ndarray:
     """Position in the image, relative to the source, and rank among the candidates: among all
     of the image and among those in the same source, where "the leftmost ... in the bottom left
-    box" is decided (13,).  Only boxes are used, never the labels."""
+    box" is decided, then which source holds it, one-hot over the source slots: the image
+    position alone left "in the top left box" to be learned from coordinates (measured: the
+    commonest source error picked the same kind of object in another box) (13 + 9,).
+    Only boxes are used, never the labels: the source is the one that holds the box (the
+    Predictor assigns it by geometry)."""
     W, H = scene["width"], scene["height"]
     objs = scene["objects"]
     n = len(objs)
@@ -60,9 +65,11 @@ def relation_vector(scene: dict, obj: dict) -> np.ndarray:
                 for i, v in enumerate((cx, cy, w * h))]
 
     in_source = [o for o in objs if o["source_id"] == obj["source_id"]]
+    slot = np.zeros(N_SOURCE_SLOTS, np.float32)
+    slot[source_slot(scene, obj["source_id"])] = 1.0
     return np.array([cx / W, cy / H, w / W, h / H, (cx - sx - sw / 2) / max(1.0, sw),
                      (cy - sy - sh / 2) / max(1.0, sh), *ranks(objs), np.log(n) / np.log(40),
-                     *ranks(in_source)], dtype=np.float32)
+                     *ranks(in_source), *slot], dtype=np.float32)
 
 
 def source_slot(scene: dict, source_id: str) -> int:

@@ -36,11 +36,11 @@ def test_letterbox_keeps_the_aspect_ratio():
     assert enc.target_features([tall, tall.rotate(90, expand=True)]).shape == (2, 1280 + 64)
 
 
-def scene_batch(seed=0, counts=(5, 1, 4), dim=8):
+def scene_batch(seed=0, counts=(5, 1, 4), dim=8, rel=13):
     g = torch.Generator().manual_seed(seed)
     owner = torch.cat([torch.full((n,), b) for b, n in enumerate(counts)])
     M = len(owner)
-    return (torch.randn(M, dim, generator=g), torch.rand(M, 13, generator=g), owner,
+    return (torch.randn(M, dim, generator=g), torch.rand(M, rel, generator=g), owner,
             torch.randn(len(counts), 16, generator=g))
 
 
@@ -64,7 +64,7 @@ def test_relation_head_looks_only_at_its_own_image():
 def test_kept_candidates_score_as_in_the_full_batch():
     model, _ = build(ModelConfig(relation_head=True))
     model.eval()
-    f_t, x_r, owner, _ = scene_batch(dim=1344)
+    f_t, x_r, owner, _ = scene_batch(dim=1344, rel=ModelConfig().relation_dim)
     tokens, lengths = torch.randn(3, 7, 384), torch.tensor([7, 4, 6])
     f_c = torch.randn(len(owner), 112, 8, 8)
     keep = torch.tensor([0, 3, 5, 6, 9])
@@ -131,3 +131,22 @@ def test_a_checkpoint_from_a_newer_version_is_refused_by_name(tmp_path, capsys):
     assert main(["eval", str(path), str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "warp_drive" in err and "TrainConfig" in err
+
+
+def test_relation_vector_ends_with_the_source_that_holds_the_candidate():
+    from model.features import N_SOURCE_SLOTS, relation_vector
+    boxes = [{"source_id": s, "bbox": b} for s, b in {
+        "tl": [0, 0, 50, 50], "tr": [50, 0, 50, 50], "bl": [0, 50, 50, 50],
+        "br": [50, 50, 50, 50]}.items()]
+    objs = [{"object_id": "o0", "source_id": "br", "bbox": [60, 60, 10, 10]},
+            {"object_id": "o1", "source_id": "tl", "bbox": [5, 5, 10, 20]}]
+    scene = {"width": 100, "height": 100, "objects": objs, "sources": boxes}
+    x = np.stack([relation_vector(scene, o) for o in objs])
+    assert x.shape == (2, ModelConfig().relation_dim) == (2, 13 + N_SOURCE_SLOTS)
+    assert x[0, 13:].tolist() == [0, 0, 0, 1, 0, 0, 0, 0, 0]  # br
+    assert x[1, 13:].tolist() == [1, 0, 0, 0, 0, 0, 0, 0, 0]  # tl
+    room = {"width": 100, "height": 100, "sources": [
+        {"source_id": "shelf0", "bbox": [60, 10, 30, 60]},
+        {"source_id": "table0", "bbox": [5, 40, 40, 50]}],
+        "objects": [{"object_id": "o0", "source_id": "shelf0", "bbox": [70, 20, 5, 5]}]}
+    assert int(np.argmax(relation_vector(room, room["objects"][0])[13:])) == 5  # 2nd from left
