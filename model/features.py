@@ -46,8 +46,9 @@ def relation_vector(scene: dict, obj: dict) -> np.ndarray:
     """Position in the image, relative to the source, and rank among the candidates: among all
     of the image and among those in the same source, where "the leftmost ... in the bottom left
     box" is decided, then which source holds it, one-hot over the source slots: the image
-    position alone left "in the top left box" to be learned from coordinates (measured: the
-    commonest source error picked the same kind of object in another box) (13 + 9,).
+    position alone left "in the top left box" to be learned from coordinates (measured: 59 of
+    the 434 test errors of a ds1000 run chose an object of the target's category and colour
+    in another box) (13 + 9,).
     Only boxes are used, never the labels: the source is the one that holds the box (the
     Predictor assigns it by geometry)."""
     W, H = scene["width"], scene["height"]
