@@ -22,7 +22,7 @@ class ModelConfig:
     mlp_hidden: int = 256  # paper: [1024] x 3 with batch norm + ReLU
     mlp_layers: int = 2  # paper: 3
     embed_dim: int = 128  # joint space where the cosine similarity is taken
-    n_source_slots: int = 9  # tl, tr, bl, br + up to 5 furniture pieces by left-to-right rank
+    n_source_slots: int = 9  # features.N_SOURCE_SLOTS: tl, tr, bl, br + 5 furniture by rank
     norm: str = "batch"  # the paper's batch norm; "layer" makes multi-process training exact
     dropout: float = 0.1
     relation_head: bool = False  # network.RelationHead: not in the paper, so off by default;

@@ -79,7 +79,8 @@ def source_slot(scene: dict, source_id: str) -> int:
         return BOX_SLOTS[source_id]
     order = sorted((s for s in scene["sources"] if s["source_id"] not in BOX_SLOTS),
                    key=lambda s: s["bbox"][0])
-    return 4 + min(4, [s["source_id"] for s in order].index(source_id))
+    furniture = N_SOURCE_SLOTS - len(BOX_SLOTS)  # slots for furniture; the rest share the last
+    return len(BOX_SLOTS) + min(furniture - 1, [s["source_id"] for s in order].index(source_id))
 
 
 class FeatureStore:
