@@ -110,6 +110,9 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--relation-head", action=argparse.BooleanOptionalAction,
                    default=mdef.relation_head, dest="relation_head",
                    help="score landmarks and like-object comparisons (model/network.py)")
+    p.add_argument("--language-source", type=float, default=mdef.language_source,
+                   dest="language_source", help="weight of J_lsrc, the source from the "
+                   "instruction alone (model/network.py); 0 = the paper's five terms")
     p.add_argument("--lr", type=float, default=tdef.lr, help="Adam's learning rate "
                    "(see model/config.py on the paper's 2e-4)")
     p.add_argument("--betas", type=_betas, default=tdef.betas,
@@ -125,7 +128,7 @@ def _model_options(p: argparse.ArgumentParser) -> None:
 def _model_kw(args) -> tuple[dict, dict]:
     return ({"dropout": args.dropout, "input_dropout": args.input_dropout,
              "branch_loss": args.branch_loss, "relation_head": args.relation_head,
-             "negative_k": args.negative_k},
+             "negative_k": args.negative_k, "language_source": args.language_source},
             {"lr": args.lr, "betas": args.betas, "weight_decay": args.weight_decay,
              "text_encoder": args.text_encoder, "backbone": args.backbone,
              "vision_weights": args.vision_weights})

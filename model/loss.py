@@ -1,4 +1,4 @@
-"""The five MTCM-AB terms, one method each, weighted by the paper's lambdas.
+"""The five MTCM-AB terms, one method each, weighted by the paper's lambdas (and J_lsrc).
 
 Negatives always come from the same image: for each sample, the hardest other candidate of its
 own scene (j) and a second one drawn uniformly (k).  Branch hinge terms (J_l, J_t, J_c) pull the
@@ -102,6 +102,17 @@ class MTCMLoss(nn.Module):
     def loss_src(self, out, pos, source):
         return F.cross_entropy(out["source_logits"][pos], source)
 
+    def loss_lsrc(self, out, source):
+        """Not in the paper: the target's source from the instruction alone (a linear map of l,
+        ``MTCMAB.lang_source``), so that l must carry "in the top left box".  The paper's J_src
+        reads [v, l], and v already knows the source from x_r, so J_src taught l nothing
+        (measured: the named box in l 27 %, chance 25 %; the chosen object was in the named box
+        70 % of the time).  Every sample has a source, so this works on PFN-PIC too; where the
+        instruction names none, it learns where targets tend to be.  0 without the head."""
+        if "lang_source_logits" not in out:
+            return out["score"].new_zeros(())
+        return F.cross_entropy(out["lang_source_logits"], source)
+
     def forward(self, out, owner, target, source, seeds=None, pairs=None,
                 neg_has=None) -> dict[str, torch.Tensor]:
         """``pairs`` = (pos, j, k, has) already mined (``train.mine_negatives``); else mined here.
@@ -113,6 +124,7 @@ class MTCMLoss(nn.Module):
                   "l": self.loss_l(out, pos, j, k, has, owner),
                   "t": self.loss_t(out, pos, j, k, has, owner),
                   "c": self.loss_c(out, pos, j, k, has, owner),
-                  "src": self.loss_src(out, pos, source)}
-        losses["total"] = sum(self.weights[name] * value for name, value in losses.items())
+                  "src": self.loss_src(out, pos, source),
+                  "lsrc": self.loss_lsrc(out, source)}
+        losses["total"] = sum(self.weights.get(name, 0.0) * value for name, value in losses.items())
         return losses

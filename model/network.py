@@ -172,6 +172,11 @@ class MTCMAB(nn.Module):
         self.proj_l = nn.Linear(self.lab.dim, cfg.embed_dim)
         self.proj_t = nn.Linear(cfg.target_dim, cfg.embed_dim)
         self.proj_c = nn.Linear(cfg.ncab_channels, cfg.embed_dim)
+        # J_lsrc: the source from l alone.  J_src cannot teach l the source: x_r tells v which
+        # source holds each candidate, so the source head reads it off v (measured: a linear
+        # probe found the named box in l 27 % of the time, chance 25 %; see loss.loss_lsrc).
+        self.lang_source = (nn.Linear(cfg.embed_dim, cfg.n_source_slots)
+                            if cfg.language_source else None)
         self.relation = (RelationHead(cfg.target_dim, cfg.relation_dim, cfg.embed_dim)
                          if cfg.relation_head else None)
 
@@ -210,6 +215,8 @@ class MTCMAB(nn.Module):
         score = (v * lang[owner]).sum(dim=1) + bonus  # (M,) cosine similarity (+ relations)
         src_logits = self.source(torch.cat([v, lang[owner]], dim=1))  # (M, S)
         out = {} if l_neg is None else {"l_neg": l_neg}
+        if self.lang_source is not None:
+            out["lang_source_logits"] = self.lang_source(lang)  # (B, S)
         return {**out, "score": score, "source_logits": src_logits, "v": v, "l": lang,
                 "e_l": F.normalize(self.proj_l(o_l), dim=1),
                 "e_t": F.normalize(self.proj_t(o_t), dim=1),
@@ -225,4 +232,5 @@ def build(cfg: ModelConfig):
     from .loss import MTCMLoss
     weights = {k: (w if k in ("p", "src") or k in BRANCH_TERMS[cfg.variant] else 0.0)
                for k, w in cfg.weights.items()}
+    weights["lsrc"] = cfg.language_source
     return MTCMAB(cfg), MTCMLoss(weights, cfg.margin, cfg.branch_loss, cfg.negative_k)

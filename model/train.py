@@ -219,6 +219,9 @@ def save(path, model, cfg, tcfg, roots, epoch, best, history, opt=None, stale=0,
     tmp.replace(path)
 
 
+BEFORE_THEIR_TIME = {"language_source": 0.0}  # ModelConfig fields added with a new default
+
+
 def load_checkpoint(path):
     ck = torch.load(path, weights_only=False)
     for name, cls in (("config", ModelConfig), ("train", TrainConfig)):
@@ -226,7 +229,8 @@ def load_checkpoint(path):
         if unknown:  # written by a newer fetchlab: refuse rather than guess what they meant
             raise ValueError(f"checkpoint {path} has {cls.__name__} settings this version does "
                              f"not know: {', '.join(sorted(unknown))}; upgrade fetchlab")
-    cfg = ModelConfig(**ck["config"])
+    # Settings a checkpoint predates take the value it was trained with, not today's default.
+    cfg = ModelConfig(**{**BEFORE_THEIR_TIME, **ck["config"]})
     model, _ = build(cfg)
     model.load_state_dict(ck["model"])
     model.eval()

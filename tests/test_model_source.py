@@ -1,0 +1,88 @@
+"""J_lsrc: the source from the instruction alone."""
+from __future__ import annotations
+
+import pytest
+import torch
+
+from model.config import ModelConfig
+from model.features import N_SOURCE_SLOTS
+from model.network import build
+
+
+def scene(counts=(4, 3), seed=0):
+    """Random features for two images; x_r ends with a one-hot source slot per candidate."""
+    g = torch.Generator().manual_seed(seed)
+    cfg = ModelConfig()
+    owner = torch.cat([torch.full((n,), b) for b, n in enumerate(counts)])
+    M = len(owner)
+    x_r = torch.rand(M, cfg.relation_dim, generator=g)
+    slots = torch.randint(0, N_SOURCE_SLOTS, (M,), generator=g)
+    x_r[:, -N_SOURCE_SLOTS:] = torch.nn.functional.one_hot(slots, N_SOURCE_SLOTS).float()
+    return {"tokens": torch.randn(len(counts), 7, cfg.text_dim, generator=g),
+            "lengths": torch.tensor([7, 5][: len(counts)]),
+            "f_t": torch.randn(M, cfg.target_dim, generator=g),
+            "f_c": torch.randn(M, cfg.context_channels, 8, 8, generator=g),
+            "x_r": x_r, "owner": owner, "slots": slots}
+
+
+def run(model, b, **kw):
+    b = {**b, **kw}
+    with torch.no_grad():
+        return model(b["tokens"], b["lengths"], b["f_t"], b["f_c"], b["x_r"], b["owner"])
+
+
+def test_language_source_reads_the_instruction_and_nothing_else():
+    model, _ = build(ModelConfig(language_source=1.0))
+    model.eval()
+    b = scene()
+    out = run(model, b)
+    assert out["lang_source_logits"].shape == (2, N_SOURCE_SLOTS)
+    moved = run(model, b, f_t=torch.randn_like(b["f_t"]), x_r=torch.rand_like(b["x_r"]))
+    assert torch.equal(out["lang_source_logits"], moved["lang_source_logits"])
+    other = run(model, b, tokens=torch.randn_like(b["tokens"]))
+    assert not torch.allclose(out["lang_source_logits"], other["lang_source_logits"])
+    paper = build(ModelConfig(language_source=0.0))[0].eval()  # the paper's five terms
+    assert "lang_source_logits" not in run(paper, b)
+
+
+def test_lsrc_term_is_weighted_and_absent_without_the_head():
+    b = scene()
+    source = torch.tensor([2, 5])
+    pairs = (torch.tensor([0, 4]), torch.tensor([1, 5]), torch.tensor([2, 6]),
+             torch.tensor([True, True]))
+    model, loss = build(ModelConfig(language_source=0.5))
+    model.eval()
+    out = run(model, b)
+    terms = loss(out, b["owner"], None, source, pairs=pairs)
+    expect = torch.nn.functional.cross_entropy(out["lang_source_logits"], source)
+    assert torch.isclose(terms["lsrc"], expect) and terms["lsrc"] > 0
+    rest = sum(loss.weights[k] * terms[k] for k in ("p", "l", "t", "c", "src"))
+    assert torch.isclose(terms["total"], rest + 0.5 * expect)
+    paper, paper_loss = build(ModelConfig(language_source=0.0))
+    terms = paper_loss(run(paper.eval(), b), b["owner"], None, source, pairs=pairs)
+    assert terms["lsrc"] == 0
+
+
+def test_cli_passes_the_source_options(tiny, tmp_path, capsys):
+    from model.cli import main as mtcm
+    from model.train import load_checkpoint
+    assert mtcm(["train", str(tiny), "--out", str(tmp_path / "r"), "--epochs", "1",
+                 "--batch-size", "4", "--language-source", "0.3", "--quiet"]) == 0
+    _, cfg, _, ck = load_checkpoint(tmp_path / "r" / "best.pt")
+    assert cfg.language_source == 0.3 and ck["history"][0]["loss_lsrc"] > 0
+    with pytest.raises(SystemExit) as e:
+        mtcm(["train", str(tiny), "--out", str(tmp_path / "b"), "--language-source", "much"])
+    assert e.value.code == 2 and "--language-source" in capsys.readouterr().err
+
+
+def test_a_checkpoint_from_before_lsrc_loads_without_the_head(tiny, tmp_path):
+    from model.config import TrainConfig
+    from model.train import load_checkpoint, train
+    train([tiny], ModelConfig(language_source=1.0), TrainConfig(epochs=1, batch_size=4),
+          tmp_path / "r", progress=False)
+    ck = torch.load(tmp_path / "r" / "best.pt", weights_only=False)
+    del ck["config"]["language_source"]  # as written before the setting existed
+    ck["model"] = {k: v for k, v in ck["model"].items() if not k.startswith("lang_source.")}
+    torch.save(ck, tmp_path / "old.pt")
+    model, cfg, _, _ = load_checkpoint(tmp_path / "old.pt")
+    assert cfg.language_source == 0.0 and model.lang_source is None
