@@ -45,6 +45,10 @@ def _eval(args) -> int:
         print(f"{group.replace('_', ' ')}:")
         for k, v in res[group].items():
             print(f"  {k:<18} n={v['n']:<6} top-1 {v['top1']:.4f}")
+    if res["by_named"]:
+        print("named in the instruction -> the chosen object has it too:")
+        for k, v in res["by_named"].items():
+            print(f"  {k:<18} n={v['n']:<6} {v['shared']:.4f}")
     if res["confusions"]:
         print("most frequent confusions (target -> chosen):")
         for c in res["confusions"]:

@@ -74,8 +74,19 @@ def score_samples(model, samples: list[Sample], sets, batch_size: int = 64):
 
 def evaluate(model, samples: list[Sample], sets) -> dict:
     """Top-1 target and source accuracy, overall and per tag and origin, with confusions."""
-    scored = score_samples(model, samples, sets)
-    hits, src_hits = [], []
+    return summarise(samples, score_samples(model, samples, sets))
+
+
+# What a templated instruction's frame can name, and the object field that holds it.
+NAMED = {"category": "category", "color": "color", "size": "size", "source": "source_id"}
+
+
+def summarise(samples: list[Sample], scored: list[tuple]) -> dict:
+    """``scored`` as ``score_samples`` gives it.  ``by_named``: for each attribute an
+    instruction's frame names, how often the chosen object shares it with the target; it says
+    which part of an instruction a model misses (instructions without a frame, such as people's,
+    are left out of it)."""
+    hits, src_hits, named = [], [], defaultdict(list)
     by_tag, by_origin, by_layout = defaultdict(list), defaultdict(list), defaultdict(list)
     confusions = Counter()
     for s, (_, top, slot) in zip(samples, scored):
@@ -86,14 +97,18 @@ def evaluate(model, samples: list[Sample], sets) -> dict:
             by_tag[tag].append(ok)
         by_origin[s.instruction["origin"]].append(ok)
         by_layout[s.scene["layout"]].append(ok)
+        t, p = s.scene["objects"][s.target], s.scene["objects"][top]
+        for key, attr in NAMED.items():
+            if (s.instruction.get("frame") or {}).get(key):
+                named[key].append(p.get(attr) == t.get(attr))
         if not ok:
-            t, p = s.scene["objects"][s.target], s.scene["objects"][top]
             confusions[(f"{t['color']} {t['category']}", f"{p['color']} {p['category']}")] += 1
     mean = lambda xs: float(np.mean(xs)) if xs else float("nan")  # noqa: E731
     return {"n": len(samples), "top1": mean(hits), "source": mean(src_hits),
             "by_tag": {k: {"n": len(v), "top1": mean(v)} for k, v in sorted(by_tag.items())},
             "by_origin": {k: {"n": len(v), "top1": mean(v)} for k, v in sorted(by_origin.items())},
             "by_layout": {k: {"n": len(v), "top1": mean(v)} for k, v in sorted(by_layout.items())},
+            "by_named": {k: {"n": len(v), "shared": mean(v)} for k, v in named.items()},
             "confusions": [{"target": a, "chosen": b, "count": c}
                            for (a, b), c in confusions.most_common(10)]}
 

@@ -69,7 +69,7 @@ def test_losses_and_same_image_negatives(sets):
     model, crit = build(ModelConfig())
     out = forward(model, b)
     losses = crit(out, b["owner"], b["target"], b["source"])
-    assert set(losses) == {"p", "l", "t", "c", "src", "total"}
+    assert set(losses) == {"p", "l", "t", "c", "src", "lsrc", "total"}
     assert all(float(v) >= 0 for v in losses.values())
     pos, j, k, has = crit.negatives(out["score"], b["owner"], b["target"])
     assert torch.equal(b["owner"][pos], b["owner"][j]) and torch.equal(b["owner"][pos], b["owner"][k])
@@ -80,7 +80,8 @@ def test_losses_and_same_image_negatives(sets):
     _, crit_mtcm = build(ModelConfig(variant="mtcm"))
     assert crit_mtcm.weights["l"] == crit_mtcm.weights["t"] == crit_mtcm.weights["c"] == 0
     assert build(ModelConfig(variant="lab+tab"))[1].weights == {"c": 0.0, "t": 1.0, "l": 1.0,
-                                                                "p": 1.0, "src": 0.1}
+                                                                "p": 1.0, "src": 0.1,
+                                                                "lsrc": 1.0}
 
 
 def test_mined_sub_batch_gives_the_full_batch_loss(sets):

@@ -1,6 +1,7 @@
 """J_lsrc: the source from the instruction alone."""
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 
@@ -86,3 +87,23 @@ def test_a_checkpoint_from_before_lsrc_loads_without_the_head(tiny, tmp_path):
     torch.save(ck, tmp_path / "old.pt")
     model, cfg, _, _ = load_checkpoint(tmp_path / "old.pt")
     assert cfg.language_source == 0.0 and model.lang_source is None
+
+
+def test_summary_says_which_named_attribute_the_choice_missed(sets):
+    from model.train import NAMED, summarise
+    samples = [s for s in sets[0].samples(None) if len(s.scene["objects"]) > 1]
+    perfect = summarise(samples, [([], s.target, s.source) for s in samples])
+    assert perfect["top1"] == 1.0 and perfect["by_named"]["category"]["n"] == len(samples)
+    assert all(v["shared"] == 1.0 for v in perfect["by_named"].values())
+    picks = [(s.target + 1) % len(s.scene["objects"]) for s in samples]  # always another object
+    wrong = summarise(samples, [([], p, s.source) for s, p in zip(samples, picks)])
+    assert wrong["top1"] == 0.0
+    for key, attr in NAMED.items():
+        named = [(s, p) for s, p in zip(samples, picks) if s.instruction["frame"].get(key)]
+        if not named:
+            assert key not in wrong["by_named"]
+            continue
+        objs = lambda s, i: s.scene["objects"][i]  # noqa: E731
+        expect = np.mean([objs(s, p)[attr] == objs(s, s.target)[attr] for s, p in named])
+        assert wrong["by_named"][key] == {"n": len(named), "shared": pytest.approx(expect)}
+    assert wrong["by_named"]["category"]["shared"] < 1.0  # the picks are not all lookalikes
