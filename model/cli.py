@@ -116,7 +116,7 @@ def _model_options(p: argparse.ArgumentParser) -> None:
                    help="score landmarks and like-object comparisons (model/network.py)")
     p.add_argument("--language-source", type=float, default=mdef.language_source,
                    dest="language_source", help="weight of J_lsrc, the source from the "
-                   "instruction alone (model/network.py); 0 = the paper's five terms")
+                   "instruction alone (model/loss.py); 0 = the paper's five terms")
     p.add_argument("--lr", type=float, default=tdef.lr, help="Adam's learning rate "
                    "(see model/config.py on the paper's 2e-4)")
     p.add_argument("--betas", type=_betas, default=tdef.betas,

@@ -29,8 +29,8 @@ class ModelConfig:
     # measured +0.8 points val top-1 at 4 epochs (0.605 vs 0.597, one seed: within noise)
     language_source: float = 1.0  # weight of J_lsrc, the source from the instruction alone
     # (loss.MTCMLoss.loss_lsrc; 0 = the paper's five terms).  full, seed 0, 5 epochs on ds1000:
-    # test top-1 0.708 against 0.656; the object chosen lies in the box the instruction names
-    # 99 % of the time against 70 %.  Weights 0.1 and 0.3 had not learnt the source by epoch 4
+    # test top-1 0.708 against 0.656; the object chosen lies in the source the instruction names
+    # 98 % of the time against 72 % (mtcm eval).  Weights 0.1, 0.3 did not learn it in 5 epochs
     input_dropout: float = 0.0  # dropout on o_t, o_c and o_l before the perception MLPs
     margin: float = 0.2  # triplet / hinge margin on cosine similarities
     branch_loss: str = "triplet"  # J_l/J_t/J_c form; see loss.MTCMLoss ("embedding", the hinge

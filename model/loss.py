@@ -106,8 +106,8 @@ class MTCMLoss(nn.Module):
         """Not in the paper: the target's source from the instruction alone (a linear map of l,
         ``MTCMAB.lang_source``), so that l must carry "in the top left box".  The paper's J_src
         reads [v, l], and v already knows the source from x_r, so J_src taught l nothing
-        (measured: the named box in l 27 %, chance 25 %; the chosen object was in the named box
-        70 % of the time).  Every sample has a source, so this works on PFN-PIC too; where the
+        (measured: a linear probe found the named box in l 25 % of the time, which is chance;
+        the chosen object was in the named source 72 % of the time).  Every sample has a source, so this works on PFN-PIC too; where the
         instruction names none, it learns where targets tend to be.  0 without the head."""
         if "lang_source_logits" not in out:
             return out["score"].new_zeros(())

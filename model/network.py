@@ -174,7 +174,7 @@ class MTCMAB(nn.Module):
         self.proj_c = nn.Linear(cfg.ncab_channels, cfg.embed_dim)
         # J_lsrc: the source from l alone.  J_src cannot teach l the source: x_r tells v which
         # source holds each candidate, so the source head reads it off v (measured: a linear
-        # probe found the named box in l 27 % of the time, chance 25 %; see loss.loss_lsrc).
+        # probe found the named box in l 25 % of the time, which is chance; loss.loss_lsrc).
         self.lang_source = (nn.Linear(cfg.embed_dim, cfg.n_source_slots)
                             if cfg.language_source else None)
         self.relation = (RelationHead(cfg.target_dim, cfg.relation_dim, cfg.embed_dim)
