@@ -41,16 +41,15 @@ def main() -> int:
         split = {k: [s for s in sets[0].samples(k) if s.scene["layout"] == "boxes"]
                  for k in ("train", "test")}
         emb = {k: embeddings(model, v, sets) for k, v in split.items()}
+        # Per attribute: the instructions that name it, and what they name ("val" = test split).
+        named = {key: {part: [(i, s.instruction["frame"][key]) for i, s in enumerate(split[k])
+                              if s.instruction["frame"].get(key)]
+                       for part, k in (("train", "train"), ("val", "test"))} for key in NAMED}
         for inp in ("l", "o_l"):
-            accs = []
-            for key in NAMED:
-                keep = {k: [i for i, s in enumerate(v) if s.instruction["frame"].get(key)]
-                        for k, v in split.items()}
-                X = {"train": emb["train"][inp][keep["train"]],
-                     "val": emb["test"][inp][keep["test"]]}
-                y = {"train": [split["train"][i].instruction["frame"][key] for i in keep["train"]],
-                     "val": [split["test"][i].instruction["frame"][key] for i in keep["test"]]}
-                accs.append(probe(X, y)[0])
+            accs = [probe({part: emb[k][inp][[i for i, _ in named[key][part]]]
+                           for part, k in (("train", "train"), ("val", "test"))},
+                          {part: [y for _, y in named[key][part]] for part in ("train", "val")})[0]
+                    for key in NAMED]
             print(f"{path:<50} {inp:<5} " + " ".join(f"{a:>9.3f}" for a in accs), flush=True)
     print("(test top-1 of the probe; a guess of the source box is right 1 in 4)")
     return 0

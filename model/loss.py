@@ -126,5 +126,5 @@ class MTCMLoss(nn.Module):
                   "c": self.loss_c(out, pos, j, k, has, owner),
                   "src": self.loss_src(out, pos, source),
                   "lsrc": self.loss_lsrc(out, source)}
-        losses["total"] = sum(self.weights.get(name, 0.0) * value for name, value in losses.items())
+        losses["total"] = sum(self.weights[name] * value for name, value in losses.items())
         return losses
