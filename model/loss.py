@@ -13,6 +13,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from .features import BOX_SLOTS
+
 
 BRANCH_FORMS = ("embedding", "triplet")
 NEGATIVE_K = ("instruction", "candidate")
@@ -107,11 +109,16 @@ class MTCMLoss(nn.Module):
         ``MTCMAB.lang_source``), so that l must carry "in the top left box".  The paper's J_src
         reads [v, l], and v already knows the source from x_r, so J_src taught l nothing
         (measured: a linear probe found the named box in l 25 % of the time, which is chance;
-        the chosen object was in the named source 72 % of the time).  Every sample has a source, so this works on PFN-PIC too; where the
-        instruction names none, it learns where targets tend to be.  0 without the head."""
-        if "lang_source_logits" not in out:
+        the chosen object was in the named source 72 % of the time).  Every box sample has a
+        source, so this works on PFN-PIC too; where the instruction names none, it learns where
+        targets tend to be.  Furniture is left out: its slot is a left-to-right rank
+        (``features.source_slot``), which "the red wagon" does not tell, so the term taught l
+        noise there (measured: the room layout fell in every variant of the fifth protocol).
+        0 without the head, or in a batch with no box sample."""
+        box = source < len(BOX_SLOTS)
+        if "lang_source_logits" not in out or not box.any():
             return out["score"].new_zeros(())
-        return F.cross_entropy(out["lang_source_logits"], source)
+        return F.cross_entropy(out["lang_source_logits"][box], source[box])
 
     def forward(self, out, owner, target, source, seeds=None, pairs=None,
                 neg_has=None) -> dict[str, torch.Tensor]:

@@ -48,7 +48,7 @@ def test_language_source_reads_the_instruction_and_nothing_else():
 
 def test_lsrc_term_is_weighted_and_absent_without_the_head():
     b = scene()
-    source = torch.tensor([2, 5])
+    source = torch.tensor([2, 1])
     pairs = (torch.tensor([0, 4]), torch.tensor([1, 5]), torch.tensor([2, 6]),
              torch.tensor([True, True]))
     model, loss = build(ModelConfig(language_source=0.5))
@@ -62,6 +62,20 @@ def test_lsrc_term_is_weighted_and_absent_without_the_head():
     paper, paper_loss = build(ModelConfig(language_source=0.0))
     terms = paper_loss(run(paper.eval(), b), b["owner"], None, source, pairs=pairs)
     assert terms["lsrc"] == 0
+
+
+def test_lsrc_leaves_furniture_out():
+    """A furniture slot is a left-to-right rank that the instruction cannot tell."""
+    b = scene()
+    pairs = (torch.tensor([0, 4]), torch.tensor([1, 5]), torch.tensor([2, 6]),
+             torch.tensor([True, True]))
+    model, loss = build(ModelConfig(language_source=1.0))
+    out = run(model.eval(), b)
+    mixed = loss(out, b["owner"], None, torch.tensor([2, 5]), pairs=pairs)["lsrc"]
+    box_only = torch.nn.functional.cross_entropy(out["lang_source_logits"][:1], torch.tensor([2]))
+    assert torch.isclose(mixed, box_only)
+    rooms = loss(out, b["owner"], None, torch.tensor([4, 6]), pairs=pairs)
+    assert rooms["lsrc"] == 0 and torch.isfinite(rooms["total"])
 
 
 def test_cli_passes_the_source_options(tiny, tmp_path, capsys):
