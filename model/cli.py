@@ -41,7 +41,7 @@ def _eval(args) -> int:
         print(json.dumps(res, indent=2))
         return 0
     print(f"{args.split or 'all'}: n={res['n']}  top-1 {res['top1']:.4f}  source {res['source']:.4f}")
-    for group in ("by_origin", "by_tag"):
+    for group in ("by_layout", "by_origin", "by_tag"):
         print(f"{group.replace('_', ' ')}:")
         for k, v in res[group].items():
             print(f"  {k:<18} n={v['n']:<6} top-1 {v['top1']:.4f}")

@@ -215,6 +215,11 @@ def test_cli_end_to_end(tiny, tmp_path, capsys):
     res = json.loads(capsys.readouterr().out)
     n = len(Dataset(ds).instructions())
     assert res["n"] == n and 0.0 <= res["top1"] <= 1.0 and "by_tag" in res
+    assert mtcm(["eval", str(run / "best.pt"), str(ds), "--split", "all", "--quiet"]) == 0
+    text = capsys.readouterr().out  # the printed report gives the layouts the JSON gives
+    assert res["by_layout"] and "by layout:" in text
+    for layout, v in res["by_layout"].items():
+        assert f"  {layout:<18} n={v['n']:<6} top-1 {v['top1']:.4f}" in text
     assert mtcm(["predict", str(run / "best.pt"), str(ds), "--run", "lab-s0", "--split", "all",
                  "--quiet"]) == 0
     preds = Dataset(ds).predictions("lab-s0")
