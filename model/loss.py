@@ -113,7 +113,8 @@ class MTCMLoss(nn.Module):
         source, so this works on PFN-PIC too; where the instruction names none, it learns where
         targets tend to be.  Furniture is left out: its slot is a left-to-right rank
         (``features.source_slot``), which "the red wagon" does not tell, so the term taught l
-        noise there (measured: the room layout fell in every variant of the fifth protocol).
+        noise there (the room layout fell in every variant of the fifth protocol; without the
+        furniture, full over 5 seeds: room 83.7 % against 82.5 %, within noise, README).
         0 without the head, or in a batch with no box sample."""
         box = source < len(BOX_SLOTS)
         if "lang_source_logits" not in out or not box.any():
