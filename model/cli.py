@@ -122,6 +122,9 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--betas", type=_betas, default=tdef.betas,
                    help="Adam's beta1,beta2 (see model/config.py on the paper's 0.99,0.9)")
     p.add_argument("--weight-decay", type=float, default=tdef.weight_decay, dest="weight_decay")
+    p.add_argument("--lr-schedule", choices=["constant", "cosine"], default=tdef.lr_schedule,
+                   dest="lr_schedule", help="constant, or cosine annealing to 0 over the run "
+                   "(see model/config.py)")
     p.add_argument("--text-encoder", default=None, dest="text_encoder", metavar="DIR",
                    help="a local Hugging Face BERT folder (default: all-MiniLM-L6-v2)")
     p.add_argument("--backbone", choices=["efficientnet-lite0", "resnet50"], default=tdef.backbone)
@@ -134,6 +137,7 @@ def _model_kw(args) -> tuple[dict, dict]:
              "branch_loss": args.branch_loss, "relation_head": args.relation_head,
              "negative_k": args.negative_k, "language_source": args.language_source},
             {"lr": args.lr, "betas": args.betas, "weight_decay": args.weight_decay,
+             "lr_schedule": args.lr_schedule,
              "text_encoder": args.text_encoder, "backbone": args.backbone,
              "vision_weights": args.vision_weights})
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, replace
 
 VARIANTS = ("mtcm", "lab", "lab+tab", "full")
+LR_SCHEDULES = ("constant", "cosine")
 
 
 @dataclass(frozen=True)
@@ -78,9 +79,17 @@ class TrainConfig:
     patience: int = 5  # early stopping on validation top-1
     delta_c: int = 50  # context growth in pixels (paper's best on PFN-PIC)
     weight_decay: float = 0.0  # Adam's L2 penalty; the paper gives none
+    lr_schedule: str = "constant"  # the paper gives none; "cosine" anneals lr to 0 over the
+    # run's steps (train.learning_rate), which a 10-epoch run at a constant 1e-3 asks for:
+    # val top-1 went 0.728, 0.731, 0.729, 0.694 over its last four epochs
     # Encoders (DESIGN §5): the defaults ship in wheels; the network's input widths follow
     # whatever these produce (train.fit_dims), so bert-large or ResNet-50 need no other flag.
     text_encoder: str | None = None  # a local Hugging Face BERT folder; None = all-MiniLM-L6-v2
     backbone: str = "efficientnet-lite0"  # or "resnet50" (the paper's), with vision_weights
     vision_weights: str | None = None  # a torchvision ResNet-50 state dict file
     float64: bool = False  # double precision: only for exact 1- vs N-process comparisons
+
+    def __post_init__(self):
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"lr_schedule must be one of {', '.join(LR_SCHEDULES)}, "
+                             f"got {self.lr_schedule!r}")

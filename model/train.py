@@ -1,6 +1,7 @@
 """Training, evaluation and prediction for MTCM-AB on cached features."""
 from __future__ import annotations
 
+import math
 import os
 import random
 from collections import Counter, defaultdict
@@ -175,7 +176,10 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
         totals = Counter()
         bar = tqdm(range(0, len(order), tcfg.batch_size), desc=f"epoch {epoch + 1}/{tcfg.epochs}",
                    disable=not progress, leave=False)
-        for i in bar:
+        steps = -(-len(order) // tcfg.batch_size)  # batches an epoch, the last one short
+        for b, i in enumerate(bar):
+            for group in opt.param_groups:
+                group["lr"] = learning_rate(tcfg, epoch * steps + b, tcfg.epochs * steps)
             positions = list(range(i, min(i + tcfg.batch_size, len(order))))
             if len(positions) < 2 * world:
                 continue  # batch norm needs two samples in every process
@@ -210,6 +214,15 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
         if stale >= tcfg.patience:
             break
     return {"best_val_top1": best, "epochs": len(history), "history": history}
+
+
+def learning_rate(tcfg: TrainConfig, step: int, total: int) -> float:
+    """The rate at a step, from the step alone, so that a resumed run follows the same curve.
+    ``cosine`` ends near 0 at the run's last step; its curve is set by ``epochs``, so resuming
+    with more epochs bends the rest of it."""
+    if tcfg.lr_schedule == "constant":
+        return tcfg.lr
+    return tcfg.lr * 0.5 * (1.0 + math.cos(math.pi * step / max(1, total)))
 
 
 def distributed() -> tuple[int, int]:

@@ -1,0 +1,61 @@
+"""The learning-rate schedule: its curve, that training follows it, and that a run which crashed
+part way and was resumed follows the same curve as one that never stopped."""
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+import model.train as train_mod
+from model.cli import main as mtcm
+from model.config import ModelConfig, TrainConfig
+from model.train import learning_rate, train
+
+
+def test_cosine_anneals_from_lr_to_zero_and_constant_stays():
+    cos, const = TrainConfig(lr=1e-3, lr_schedule="cosine"), TrainConfig(lr=1e-3)
+    rates = [learning_rate(cos, s, 100) for s in range(100)]
+    assert rates[0] == pytest.approx(1e-3) and rates[50] == pytest.approx(5e-4)
+    assert rates[99] < 1e-6 and all(a > b for a, b in zip(rates, rates[1:]))
+    assert {learning_rate(const, s, 100) for s in range(100)} == {1e-3}
+
+
+def test_a_bad_schedule_is_refused_by_name(capsys):
+    with pytest.raises(ValueError, match="lr_schedule must be one of constant, cosine"):
+        TrainConfig(lr_schedule="linear")
+    with pytest.raises(SystemExit):
+        mtcm(["train", "x", "--out", "y", "--lr-schedule", "linear"])
+    assert "invalid choice: 'linear'" in capsys.readouterr().err
+
+
+def test_training_follows_the_schedule(tiny, sets, tmp_path):
+    tcfg = TrainConfig(epochs=2, batch_size=16, seed=1, lr_schedule="cosine")
+    r = train([tiny], ModelConfig(), tcfg, tmp_path / "cos", progress=False, sets=sets)
+    ck = torch.load(tmp_path / "cos" / "last.pt", weights_only=False)
+    steps = math.ceil(len(sets[0].samples("train")) / 16)
+    last = ck["optimizer"]["param_groups"][0]["lr"]
+    assert last == pytest.approx(learning_rate(tcfg, 2 * steps - 1, 2 * steps)) and last < 1e-4
+    flat = train([tiny], ModelConfig(), TrainConfig(epochs=2, batch_size=16, seed=1),
+                 tmp_path / "flat", progress=False, sets=sets)
+    assert r["history"][0] != flat["history"][0]  # the rate already falls in the first epoch
+
+
+def test_a_resumed_cosine_run_equals_an_uninterrupted_one(tiny, sets, tmp_path, monkeypatch):
+    tcfg = TrainConfig(epochs=2, batch_size=16, seed=2, lr_schedule="cosine")
+    whole = train([tiny], ModelConfig(), tcfg, tmp_path / "whole", progress=False, sets=sets)
+    real, calls = train_mod.evaluate, []
+
+    def crash_in_second_validation(*a, **kw):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("killed")
+        return real(*a, **kw)
+
+    monkeypatch.setattr(train_mod, "evaluate", crash_in_second_validation)
+    with pytest.raises(RuntimeError, match="killed"):
+        train([tiny], ModelConfig(), tcfg, tmp_path / "cut", progress=False, sets=sets)
+    monkeypatch.setattr(train_mod, "evaluate", real)
+    resumed = train([tiny], ModelConfig(), tcfg, tmp_path / "cut", progress=False, resume=True,
+                    sets=sets)
+    assert resumed["history"] == whole["history"]
