@@ -99,11 +99,24 @@ def _betas(text: str) -> tuple[float, float]:
     return b1, b2
 
 
+def _width(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}")
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"a width must be at least 1, got {n}")
+    return n
+
+
 def _model_options(p: argparse.ArgumentParser) -> None:
     """Options shared by train and experiment; defaults come from the config dataclasses."""
     from .config import ModelConfig, TrainConfig
     mdef, tdef = ModelConfig(), TrainConfig()
     p.add_argument("--dropout", type=float, default=mdef.dropout)
+    p.add_argument("--embed-dim", type=_width, default=None, dest="embed_dim",
+                   help="width of the joint space where the cosine is taken (default: the "
+                   "preset's; see model/config.py)")
     p.add_argument("--input-dropout", type=float, default=mdef.input_dropout, dest="input_dropout",
                    help="dropout on the branch outputs entering the perception MLPs")
     p.add_argument("--branch-loss", choices=["embedding", "triplet"], default=mdef.branch_loss,
@@ -133,9 +146,10 @@ def _model_options(p: argparse.ArgumentParser) -> None:
 
 
 def _model_kw(args) -> tuple[dict, dict]:
+    widths = {"embed_dim": args.embed_dim} if args.embed_dim else {}  # else the preset's own
     return ({"dropout": args.dropout, "input_dropout": args.input_dropout,
              "branch_loss": args.branch_loss, "relation_head": args.relation_head,
-             "negative_k": args.negative_k, "language_source": args.language_source},
+             "negative_k": args.negative_k, "language_source": args.language_source, **widths},
             {"lr": args.lr, "betas": args.betas, "weight_decay": args.weight_decay,
              "lr_schedule": args.lr_schedule,
              "text_encoder": args.text_encoder, "backbone": args.backbone,

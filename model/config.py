@@ -60,9 +60,9 @@ def preset(name: str, **overrides) -> ModelConfig:
     if name == "cpu":
         return ModelConfig(**overrides)
     if name == "paper":
-        return ModelConfig(lstm_hidden=1024, lstm_layers=3, lab_channels=6, tab_hidden=2048,
-                           ncab_channels=512, mlp_hidden=1024, mlp_layers=3, embed_dim=1024,
-                           **overrides)
+        paper = dict(lstm_hidden=1024, lstm_layers=3, lab_channels=6, tab_hidden=2048,
+                     ncab_channels=512, mlp_hidden=1024, mlp_layers=3, embed_dim=1024)
+        return ModelConfig(**{**paper, **overrides})  # an override wins over the paper's width
     raise ValueError(f"preset must be cpu or paper, got {name!r}")
 
 

@@ -1,5 +1,6 @@
-"""The learning-rate schedule: its curve, that training follows it, and that a run which crashed
-part way and was resumed follows the same curve as one that never stopped."""
+"""Training options: the learning-rate schedule (its curve, that training follows it, and that
+a run which crashed part way and was resumed follows the same curve as one that never stopped)
+and the joint space's width."""
 from __future__ import annotations
 
 import math
@@ -9,7 +10,7 @@ import torch
 
 import model.train as train_mod
 from model.cli import main as mtcm
-from model.config import ModelConfig, TrainConfig
+from model.config import ModelConfig, TrainConfig, preset
 from model.train import learning_rate, train
 
 
@@ -59,3 +60,17 @@ def test_a_resumed_cosine_run_equals_an_uninterrupted_one(tiny, sets, tmp_path, 
     resumed = train([tiny], ModelConfig(), tcfg, tmp_path / "cut", progress=False, resume=True,
                     sets=sets)
     assert resumed["history"] == whole["history"]
+
+
+def test_embed_dim_overrides_either_preset_and_a_bad_width_is_refused(tiny, tmp_path, capsys):
+    assert preset("paper", embed_dim=256).embed_dim == 256
+    assert preset("paper").embed_dim == 1024 and preset("paper").lstm_hidden == 1024
+    run = tmp_path / "run"
+    assert mtcm(["train", str(tiny), "--out", str(run), "--epochs", "1", "--quiet",
+                 "--embed-dim", "24"]) == 0
+    ck = torch.load(run / "best.pt", weights_only=False)
+    assert ck["config"]["embed_dim"] == 24 and ck["model"]["proj_t.weight"].shape[0] == 24
+    for bad, why in (("0", "at least 1, got 0"), ("wide", "whole number, got 'wide'")):
+        with pytest.raises(SystemExit):
+            mtcm(["train", str(tiny), "--out", str(run), "--embed-dim", bad])
+        assert why in capsys.readouterr().err
