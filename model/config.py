@@ -22,7 +22,8 @@ class ModelConfig:
     ncab_channels: int = 32  # paper: [10x10x512] x 3 conv layers; 32 keeps an epoch in minutes
     mlp_hidden: int = 256  # paper: [1024] x 3 with batch norm + ReLU
     mlp_layers: int = 2  # paper: 3
-    embed_dim: int = 128  # joint space where the cosine similarity is taken
+    embed_dim: int = 128  # joint space where the cosine similarity is taken; 256 (--embed-dim):
+    # +1.35 points test top-1 over seeds 0-2 of full, paired p = 0.09, so not the default yet
     n_source_slots: int = 9  # features.N_SOURCE_SLOTS: tl, tr, bl, br + 5 furniture by rank
     norm: str = "batch"  # the paper's batch norm; "layer" makes multi-process training exact
     dropout: float = 0.1
@@ -80,8 +81,8 @@ class TrainConfig:
     delta_c: int = 50  # context growth in pixels (paper's best on PFN-PIC)
     weight_decay: float = 0.0  # Adam's L2 penalty; the paper gives none
     lr_schedule: str = "constant"  # the paper gives none; "cosine" anneals lr to 0 over the
-    # run's steps (train.learning_rate), which a 10-epoch run at a constant 1e-3 asks for:
-    # val top-1 went 0.728, 0.731, 0.729, 0.694 over its last four epochs
+    # run's steps (train.learning_rate).  full, seed 0, 10 epochs on ds1000: last-epoch val
+    # 0.733 against 0.694 at a constant 1e-3, the best checkpoints equal on test (73.7 %)
     # Encoders (DESIGN §5): the defaults ship in wheels; the network's input widths follow
     # whatever these produce (train.fit_dims), so bert-large or ResNet-50 need no other flag.
     text_encoder: str | None = None  # a local Hugging Face BERT folder; None = all-MiniLM-L6-v2

@@ -104,7 +104,7 @@ class MTCMLoss(nn.Module):
     def loss_src(self, out, pos, source):
         return F.cross_entropy(out["source_logits"][pos], source)
 
-    def loss_lsrc(self, out, source):
+    def loss_lsrc(self, out, source, box_count=None):
         """Not in the paper: the target's source from the instruction alone (a linear map of l,
         ``MTCMAB.lang_source``), so that l must carry "in the top left box".  The paper's J_src
         reads [v, l], and v already knows the source from x_r, so J_src taught l nothing
@@ -115,16 +115,21 @@ class MTCMLoss(nn.Module):
         (``features.source_slot``), which "the red wagon" does not tell, so the term taught l
         noise there (the room layout fell in every variant of the fifth protocol; without the
         furniture, full over 5 seeds: room 83.7 % against 82.5 %, within noise, README).
-        0 without the head, or in a batch with no box sample."""
+        0 without the head, or in a batch with no box sample.
+        ``box_count``: the box samples this process's share of the global batch stands for
+        (``train``); the mean is over the global batch's box samples, so that a process with
+        fewer of them does not weigh each more under DDP's average.  None: this batch's own."""
         box = source < len(BOX_SLOTS)
         if "lang_source_logits" not in out or not box.any():
             return out["score"].new_zeros(())
-        return F.cross_entropy(out["lang_source_logits"][box], source[box])
+        share = 1.0 if box_count is None else float(box.sum()) / box_count  # 1.0 in one process
+        return F.cross_entropy(out["lang_source_logits"][box], source[box]) * share
 
     def forward(self, out, owner, target, source, seeds=None, pairs=None,
-                neg_has=None) -> dict[str, torch.Tensor]:
+                neg_has=None, box_count=None) -> dict[str, torch.Tensor]:
         """``pairs`` = (pos, j, k, has) already mined (``train.mine_negatives``); else mined here.
-        ``neg_has`` (B,): which samples' ``out["l_neg"]`` is a real negative instruction."""
+        ``neg_has`` (B,): which samples' ``out["l_neg"]`` is a real negative instruction.
+        ``box_count``: see ``loss_lsrc``."""
         pos, j, k, has = pairs if pairs is not None else self.negatives(out["score"], owner,
                                                                         target, seeds)
         has = has.float()
@@ -133,6 +138,6 @@ class MTCMLoss(nn.Module):
                   "t": self.loss_t(out, pos, j, k, has, owner),
                   "c": self.loss_c(out, pos, j, k, has, owner),
                   "src": self.loss_src(out, pos, source),
-                  "lsrc": self.loss_lsrc(out, source)}
+                  "lsrc": self.loss_lsrc(out, source, box_count)}
         losses["total"] = sum(self.weights[name] * value for name, value in losses.items())
         return losses

@@ -16,7 +16,7 @@ from scenegen.dataset import Dataset
 
 from .config import ModelConfig, TrainConfig
 from .data import FeatureSet, Sample, collate, collate_negatives, subset
-from .features import FeatureStore
+from .features import BOX_SLOTS, FeatureStore
 from .network import build
 
 
@@ -190,8 +190,12 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
             keep, small, pairs = mine_negatives(model, criterion, batch, seeds)
             if criterion.negative_k == "instruction":
                 batch.update(collate_negatives(chunk, sets, seeds))
+            # J_lsrc averages over box samples, which the processes need not share equally:
+            # each scales its mean to the global batch's count (loss.MTCMLoss.loss_lsrc).
+            boxes = sum(train_s[order[q]].source < len(BOX_SLOTS) for q in positions)
             losses = criterion(forward(net, batch, keep), small["owner"], None, small["source"],
-                               pairs=pairs, neg_has=batch.get("neg_has"))
+                               pairs=pairs, neg_has=batch.get("neg_has"),
+                               box_count=boxes * len(mine) / len(positions))
             opt.zero_grad()
             # Scaled so that DDP's average over processes is the global batch's mean gradient.
             (losses["total"] * (len(mine) * world / len(positions))).backward()

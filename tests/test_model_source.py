@@ -78,6 +78,27 @@ def test_lsrc_leaves_furniture_out():
     assert rooms["lsrc"] == 0 and torch.isfinite(rooms["total"])
 
 
+def test_lsrc_split_over_processes_adds_up_to_the_whole_batch():
+    """Under DDP each process takes its share of a batch and the gradients are averaged, with
+    every term scaled by the share's size (train).  Box samples need not split evenly, so each
+    share's mean is rescaled to the global box count; without it, this split gives another loss."""
+    _, loss = build(ModelConfig(language_source=1.0))
+    gen = torch.Generator().manual_seed(0)
+    logits = torch.randn(8, N_SOURCE_SLOTS, generator=gen)
+    source = torch.tensor([0, 4, 5, 6, 1, 2, 3, 0])  # 1 box sample in the first half, 4 in the second
+    whole = loss.loss_lsrc({"lang_source_logits": logits, "score": logits[:, 0]}, source)
+    boxes, world = int((source < 4).sum()), 2
+
+    def ddp(box_count):
+        terms = [loss.loss_lsrc({"lang_source_logits": logits[h], "score": logits[h, 0]},
+                                source[h], box_count(h)) * (len(h) * world / 8)
+                 for h in (torch.arange(0, 4), torch.arange(4, 8))]
+        return sum(terms) / world  # what DDP's gradient average amounts to
+
+    assert torch.isclose(ddp(lambda h: boxes * len(h) / 8), whole)
+    assert not torch.isclose(ddp(lambda h: None), whole)  # each share's own mean
+
+
 def test_cli_passes_the_source_options(tiny, tmp_path, capsys):
     from model.cli import main as mtcm
     from model.train import load_checkpoint
