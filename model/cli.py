@@ -111,7 +111,7 @@ def _width(text: str) -> int:
 
 def _model_options(p: argparse.ArgumentParser) -> None:
     """Options shared by train and experiment; defaults come from the config dataclasses."""
-    from .config import ModelConfig, TrainConfig
+    from .config import LR_SCHEDULES, ModelConfig, TrainConfig
     mdef, tdef = ModelConfig(), TrainConfig()
     p.add_argument("--dropout", type=float, default=mdef.dropout)
     p.add_argument("--embed-dim", type=_width, default=None, dest="embed_dim",
@@ -135,7 +135,7 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--betas", type=_betas, default=tdef.betas,
                    help="Adam's beta1,beta2 (see model/config.py on the paper's 0.99,0.9)")
     p.add_argument("--weight-decay", type=float, default=tdef.weight_decay, dest="weight_decay")
-    p.add_argument("--lr-schedule", choices=["constant", "cosine"], default=tdef.lr_schedule,
+    p.add_argument("--lr-schedule", choices=LR_SCHEDULES, default=tdef.lr_schedule,
                    dest="lr_schedule", help="constant, or cosine annealing to 0 over the run "
                    "(see model/config.py)")
     p.add_argument("--text-encoder", default=None, dest="text_encoder", metavar="DIR",

@@ -176,7 +176,7 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
         totals = Counter()
         bar = tqdm(range(0, len(order), tcfg.batch_size), desc=f"epoch {epoch + 1}/{tcfg.epochs}",
                    disable=not progress, leave=False)
-        steps = -(-len(order) // tcfg.batch_size)  # batches an epoch, the last one short
+        steps = math.ceil(len(order) / tcfg.batch_size)  # batches an epoch, the last one short
         for b, i in enumerate(bar):
             for group in opt.param_groups:
                 group["lr"] = learning_rate(tcfg, epoch * steps + b, tcfg.epochs * steps)
