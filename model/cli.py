@@ -3,7 +3,8 @@
     mtcm train DATASET... --out runs/full-s0 [--variant full --delta-c 50 --seed 0 --epochs 30]
     mtcm eval CHECKPOINT DATASET [--split test] [--json]
     mtcm predict CHECKPOINT DATASET --run NAME [--split test]
-    mtcm experiment DATASET... --out DIR [--seeds 5 --variants mtcm,lab,lab+tab,full --delta-c 0,50,100]
+    mtcm experiment DATASET... --out DIR [--seeds 5 --variants mtcm,lab,lab+tab,full --delta-c 0,50,100
+                                          --jobs 2]
     mtcm explain CHECKPOINT DATASET --out DIR [--split test --n 8]
     mtcm import-pfnpic PFN_PIC_DATASET_DIR --out DIR [--lang en]
 """
@@ -77,7 +78,7 @@ def _experiment(args) -> int:
     rows = run_protocol(args.datasets, args.out, tuple(args.variants.split(",")),
                         tuple(range(args.seeds)), tuple(int(x) for x in args.delta_c.split(",")),
                         args.epochs, args.preset, args.split, progress=not args.quiet,
-                        model_kw=model_kw, train_kw=train_kw)
+                        model_kw=model_kw, train_kw=train_kw, jobs=args.jobs)
     print(f"mtcm experiment: {len(rows)} runs; tables in {args.out}/tables.md and results.csv")
     return 0
 
@@ -99,14 +100,17 @@ def _betas(text: str) -> tuple[float, float]:
     return b1, b2
 
 
-def _width(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}")
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"a width must be at least 1, got {n}")
-    return n
+def _at_least_one(what: str):
+    """An argument type for a whole number >= 1; ``what`` names it in the error."""
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}")
+        if n < 1:
+            raise argparse.ArgumentTypeError(f"{what} must be at least 1, got {n}")
+        return n
+    return parse
 
 
 def _model_options(p: argparse.ArgumentParser) -> None:
@@ -114,7 +118,8 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     from .config import LR_SCHEDULES, ModelConfig, TrainConfig
     mdef, tdef = ModelConfig(), TrainConfig()
     p.add_argument("--dropout", type=float, default=mdef.dropout)
-    p.add_argument("--embed-dim", type=_width, default=None, dest="embed_dim",
+    p.add_argument("--embed-dim", type=_at_least_one("a width"), default=None,
+                   dest="embed_dim",
                    help="width of the joint space where the cosine is taken (default: the "
                    "preset's; see model/config.py)")
     p.add_argument("--input-dropout", type=float, default=mdef.input_dropout, dest="input_dropout",
@@ -206,6 +211,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--epochs", type=int, default=30)
     p.add_argument("--preset", choices=["cpu", "paper"], default="cpu")
     p.add_argument("--split", default="test")
+    p.add_argument("--jobs", type=_at_least_one("--jobs"), default=1,
+                   help="runs at once, each in its own process with an equal share of the "
+                   "cores (default 1)")
     _model_options(p)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(fn=_experiment)

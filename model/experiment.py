@@ -6,8 +6,15 @@ The random baseline is the exact expected top-1 of a uniform pick: the mean of 1
 from __future__ import annotations
 
 import csv
+import multiprocessing
+import os
 import statistics
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
 from pathlib import Path
+
+import torch
+from tqdm import tqdm
 
 from .config import TrainConfig, preset
 from .train import encoder_kw, evaluate, load_checkpoint, load_sets, train
@@ -29,34 +36,92 @@ def plan(variants, seeds, delta_cs) -> list[tuple[str, int, int]]:
 def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=(0, 1, 2, 3, 4),
                  delta_cs=(50,), epochs: int = 30, preset_name: str = "cpu", split: str = "test",
                  progress: bool = True, model_kw: dict | None = None,
-                 train_kw: dict | None = None) -> list[dict]:
-    """``model_kw`` / ``train_kw``: ModelConfig / TrainConfig fields shared by every run."""
+                 train_kw: dict | None = None, jobs: int = 1,
+                 threads: int | None = None) -> list[dict]:
+    """``model_kw`` / ``train_kw``: ModelConfig / TrainConfig fields shared by every run.
+
+    ``jobs`` runs that many runs at once, each in its own process with ``threads`` threads
+    (default: the cores this process may use, shared out; with one job, torch's own setting).  The runs are independent and
+    seeded, so the rows do not depend on ``jobs`` at a given thread count (tested).  Every run
+    resumes from its own ``last.pt``, so a protocol stopped half way picks up where it was."""
+    if jobs < 1:
+        raise ValueError(f"jobs must be at least 1, got {jobs}")
     out = Path(out)
-    rows = []
-    combos = plan(variants, seeds, delta_cs)
-    feature_sets = {}
-    for variant, seed, dc in combos:
-        if dc not in feature_sets:
-            feature_sets[dc] = load_sets(roots, dc, progress,
-                                         **encoder_kw(TrainConfig(**(train_kw or {}))))
-        sets = feature_sets[dc]
-        name = f"{variant}-dc{dc}-s{seed}"
-        run_dir = out / "runs" / name
-        tcfg = TrainConfig(epochs=epochs, seed=seed, delta_c=dc, **(train_kw or {}))
-        train(roots, preset(preset_name, variant=variant, **(model_kw or {})), tcfg, run_dir,
-              progress=False, resume=True, sets=sets)
-        model, _, _, _ = load_checkpoint(run_dir / "best.pt")
-        test = [s for fs in sets for s in fs.samples(split)]
-        res = evaluate(model, test, sets)
-        rows.append({"variant": variant, "seed": seed, "delta_c": dc, "n": res["n"],
-                     "top1": res["top1"], "source": res["source"],
-                     **{f"top1_{k}": v["top1"] for k, v in res["by_layout"].items()}})
+    specs = [RunSpec(tuple(roots), str(out / "runs" / f"{v}-dc{dc}-s{s}"), v, s, dc, epochs,
+                     preset_name, split, model_kw or {}, train_kw or {})
+             for v, s, dc in plan(variants, seeds, delta_cs)]
+    # Every feature cache is built here, once, before any worker could race to build it.
+    enc = encoder_kw(TrainConfig(**(train_kw or {})))
+    loaded = {dc: load_sets(roots, dc, progress, **enc)
+              for dc in dict.fromkeys(spec.delta_c for spec in specs)}
+    bar = tqdm(total=len(specs), desc="protocol", unit="run", disable=not progress)
+    rows: dict[int, dict] = {}
+
+    def done(i, row):
+        rows[i] = row
+        bar.update()
         if progress:
-            print(f"{name}: test top-1 {res['top1']:.4f}")
-    sets = next(iter(feature_sets.values()))
-    test = [s for fs in sets for s in fs.samples(split)]
+            bar.write(f"{Path(specs[i].run_dir).name}: test top-1 {row['top1']:.4f}")
+
+    if jobs == 1:
+        before = torch.get_num_threads()
+        torch.set_num_threads(threads or before)
+        try:
+            for i, spec in enumerate(specs):
+                done(i, one_run(spec, loaded[spec.delta_c]))
+        finally:
+            torch.set_num_threads(before)
+    else:
+        threads = threads or max(1, len(os.sched_getaffinity(0)) // jobs)
+        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
+                                 initializer=torch.set_num_threads, initargs=(threads,)) as pool:
+            futures = {pool.submit(one_run, spec): i for i, spec in enumerate(specs)}
+            for f in as_completed(futures):
+                done(futures[f], f.result())
+    bar.close()
+    rows = [rows[i] for i in range(len(specs))]  # plan order, however the runs finished
+    test = [s for fs in loaded[specs[0].delta_c] for s in fs.samples(split)]
     write_tables(rows, *baselines(test), out)
     return rows
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of the protocol: everything a worker process needs, and picklable."""
+    roots: tuple[str, ...]
+    run_dir: str
+    variant: str
+    seed: int
+    delta_c: int
+    epochs: int
+    preset_name: str
+    split: str
+    model_kw: dict
+    train_kw: dict
+
+
+# A worker's feature sets by delta_c, kept for its next run: a worker lives for one protocol,
+# over one set of datasets and encoders, so delta_c is all that tells its runs' features apart.
+_WORKER_SETS: dict = {}
+
+
+def one_run(spec: RunSpec, sets=None) -> dict:
+    """Train (or resume, or find finished) one run, then score its best checkpoint.  ``sets``:
+    the loaded features; a worker process, given none, loads them from the caches."""
+    if sets is None:
+        if spec.delta_c not in _WORKER_SETS:
+            _WORKER_SETS[spec.delta_c] = load_sets(list(spec.roots), spec.delta_c, False,
+                                                   **encoder_kw(TrainConfig(**spec.train_kw)))
+        sets = _WORKER_SETS[spec.delta_c]
+    tcfg = TrainConfig(epochs=spec.epochs, seed=spec.seed, delta_c=spec.delta_c, **spec.train_kw)
+    train(list(spec.roots), preset(spec.preset_name, variant=spec.variant, **spec.model_kw),
+          tcfg, spec.run_dir, progress=False, resume=True, sets=sets)
+    model, _, _, _ = load_checkpoint(Path(spec.run_dir) / "best.pt")
+    test = [s for fs in sets for s in fs.samples(spec.split)]
+    res = evaluate(model, test, sets)
+    return {"variant": spec.variant, "seed": spec.seed, "delta_c": spec.delta_c, "n": res["n"],
+            "top1": res["top1"], "source": res["source"],
+            **{f"top1_{k}": v["top1"] for k, v in res["by_layout"].items()}}
 
 
 def baselines(test) -> tuple[dict, dict]:
