@@ -3,8 +3,8 @@
     mtcm train DATASET... --out runs/full-s0 [--variant full --delta-c 50 --seed 0 --epochs 30]
     mtcm eval CHECKPOINT DATASET [--split test] [--json]
     mtcm predict CHECKPOINT DATASET --run NAME [--split test]
-    mtcm experiment DATASET... --out DIR [--seeds 5 --variants mtcm,lab,lab+tab,full --delta-c 0,50,100
-                                          --jobs 2]
+    mtcm experiment DATASET... --out DIR [--seeds 5 --variants mtcm,lab,lab+tab,full
+                                          --delta-c 0,50,100 --jobs 2]
     mtcm explain CHECKPOINT DATASET --out DIR [--split test --n 8]
     mtcm import-pfnpic PFN_PIC_DATASET_DIR --out DIR [--lang en]
 """

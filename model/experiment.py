@@ -41,9 +41,10 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
     """``model_kw`` / ``train_kw``: ModelConfig / TrainConfig fields shared by every run.
 
     ``jobs`` runs that many runs at once, each in its own process with ``threads`` threads
-    (default: the cores this process may use, shared out; with one job, torch's own setting).  The runs are independent and
-    seeded, so the rows do not depend on ``jobs`` at a given thread count (tested).  Every run
-    resumes from its own ``last.pt``, so a protocol stopped half way picks up where it was."""
+    (default: the cores this process may use, shared out; with one job, torch's own setting).
+    The runs are independent and seeded, so the rows do not depend on ``jobs`` at a given
+    thread count (tested).  Every run resumes from its own ``last.pt``, so a protocol stopped
+    half way picks up where it was."""
     if jobs < 1:
         raise ValueError(f"jobs must be at least 1, got {jobs}")
     out = Path(out)
@@ -51,9 +52,13 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
                      preset_name, split, model_kw or {}, train_kw or {})
              for v, s, dc in plan(variants, seeds, delta_cs)]
     # Every feature cache is built here, once, before any worker could race to build it.
+    # Workers load their own, so with jobs this process keeps only the first (for baselines).
     enc = encoder_kw(TrainConfig(**(train_kw or {})))
-    loaded = {dc: load_sets(roots, dc, progress, **enc)
-              for dc in dict.fromkeys(spec.delta_c for spec in specs)}
+    loaded = {}
+    for dc in dict.fromkeys(spec.delta_c for spec in specs):
+        sets = load_sets(roots, dc, progress, **enc)
+        if jobs == 1 or not loaded:
+            loaded[dc] = sets
     bar = tqdm(total=len(specs), desc="protocol", unit="run", disable=not progress)
     rows: dict[int, dict] = {}
 
@@ -100,8 +105,9 @@ class RunSpec:
     train_kw: dict
 
 
-# A worker's feature sets by delta_c, kept for its next run: a worker lives for one protocol,
-# over one set of datasets and encoders, so delta_c is all that tells its runs' features apart.
+# A worker's feature sets, kept for its next run while delta_c stays (the plan orders a sweep
+# by delta_c): a worker lives for one protocol, over one set of datasets and encoders, so
+# delta_c is all that tells its runs' features apart.
 _WORKER_SETS: dict = {}
 
 
@@ -110,6 +116,7 @@ def one_run(spec: RunSpec, sets=None) -> dict:
     the loaded features; a worker process, given none, loads them from the caches."""
     if sets is None:
         if spec.delta_c not in _WORKER_SETS:
+            _WORKER_SETS.clear()  # one delta_c's features at a time in memory
             _WORKER_SETS[spec.delta_c] = load_sets(list(spec.roots), spec.delta_c, False,
                                                    **encoder_kw(TrainConfig(**spec.train_kw)))
         sets = _WORKER_SETS[spec.delta_c]

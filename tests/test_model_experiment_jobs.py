@@ -1,5 +1,6 @@
 """``mtcm experiment --jobs``: runs in parallel worker processes give the rows and weights of
-runs made one after another, and a protocol rerun finds its finished runs instead of redoing them."""
+runs made one after another, and a protocol rerun finds its finished runs instead of redoing
+them."""
 from __future__ import annotations
 
 import csv
@@ -10,7 +11,9 @@ import torch
 from model.cli import main as mtcm
 from model.experiment import run_protocol
 
-PROTOCOL = dict(variants=("mtcm", "full"), seeds=(0,), epochs=1, progress=False, threads=1)
+# A delta_c sweep too, so that a worker meets runs of two context caches.
+PROTOCOL = dict(variants=("mtcm", "full"), seeds=(0,), delta_cs=(0, 50), epochs=1,
+                progress=False, threads=1)
 
 
 def weights(run_dir):
@@ -20,9 +23,10 @@ def weights(run_dir):
 def test_two_jobs_give_the_rows_and_weights_of_one(tiny, tmp_path):
     one = run_protocol([str(tiny)], tmp_path / "one", jobs=1, **PROTOCOL)
     two = run_protocol([str(tiny)], tmp_path / "two", jobs=2, **PROTOCOL)
-    assert [(r["variant"], r["seed"]) for r in two] == [("mtcm", 0), ("full", 0)]  # plan order
+    assert [(r["variant"], r["delta_c"]) for r in two] == [("mtcm", 50), ("full", 50),
+                                                           ("full", 0)]  # plan order
     assert one == two
-    for name in ("mtcm-dc50-s0", "full-dc50-s0"):
+    for name in ("mtcm-dc50-s0", "full-dc50-s0", "full-dc0-s0"):
         a, b = weights(tmp_path / "one" / "runs" / name), weights(tmp_path / "two" / "runs" / name)
         assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
     table = list(csv.DictReader(open(tmp_path / "two" / "results.csv")))
@@ -41,7 +45,8 @@ def test_a_rerun_protocol_keeps_its_finished_runs(tiny, tmp_path):
 
 
 def test_jobs_must_be_a_positive_whole_number(tiny, tmp_path, capsys):
-    for bad, says in (("0", "--jobs must be at least 1, got 0"), ("two", "expected a whole number")):
+    for bad, says in (("0", "--jobs must be at least 1, got 0"),
+                      ("two", "expected a whole number")):
         with pytest.raises(SystemExit):
             mtcm(["experiment", str(tiny), "--out", str(tmp_path), "--jobs", bad])
         assert says in capsys.readouterr().err
