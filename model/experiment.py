@@ -44,7 +44,7 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
     (default: the cores this process may use, shared out; with one job, torch's own setting).
     The runs are independent and seeded, so the rows do not depend on ``jobs`` at a given
     thread count (tested).  Every run resumes from its own ``last.pt``, so a protocol stopped
-    half way picks up where it was."""
+    half way picks up where it was; the tables are rewritten after every finished run."""
     if jobs < 1:
         raise ValueError(f"jobs must be at least 1, got {jobs}")
     out = Path(out)
@@ -59,11 +59,15 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
         sets = load_sets(roots, dc, progress, **enc)
         if jobs == 1 or not loaded:
             loaded[dc] = sets
+    test = [s for fs in loaded[specs[0].delta_c] for s in fs.samples(split)]
+    refs = baselines(test)
     bar = tqdm(total=len(specs), desc="protocol", unit="run", disable=not progress)
     rows: dict[int, dict] = {}
 
     def done(i, row):
         rows[i] = row
+        # The tables so far, after every run: a protocol that stops part way leaves what it has.
+        write_tables([rows[j] for j in sorted(rows)], *refs, out)
         bar.update()
         if progress:
             bar.write(f"{Path(specs[i].run_dir).name}: test top-1 {row['top1']:.4f}")
@@ -84,10 +88,7 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
             for f in as_completed(futures):
                 done(futures[f], f.result())
     bar.close()
-    rows = [rows[i] for i in range(len(specs))]  # plan order, however the runs finished
-    test = [s for fs in loaded[specs[0].delta_c] for s in fs.samples(split)]
-    write_tables(rows, *baselines(test), out)
-    return rows
+    return [rows[i] for i in range(len(specs))]  # plan order, however the runs finished
 
 
 @dataclass(frozen=True)

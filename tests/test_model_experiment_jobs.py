@@ -53,3 +53,24 @@ def test_jobs_must_be_a_positive_whole_number(tiny, tmp_path, capsys):
     with pytest.raises(ValueError, match="jobs must be at least 1, got 0"):
         run_protocol([str(tiny)], tmp_path, jobs=0, **PROTOCOL)
     assert not (tmp_path / "runs").exists()
+
+
+def test_a_protocol_that_fails_part_way_leaves_the_tables_of_its_finished_runs(
+        tiny, tmp_path, monkeypatch):
+    import model.experiment as experiment
+    real = experiment.one_run
+
+    def second_run_fails(spec, sets=None):
+        if spec.variant == "full":
+            raise RuntimeError("killed")
+        return real(spec, sets)
+
+    monkeypatch.setattr(experiment, "one_run", second_run_fails)
+    with pytest.raises(RuntimeError, match="killed"):
+        run_protocol([str(tiny)], tmp_path, jobs=1, **PROTOCOL)
+    table = list(csv.DictReader(open(tmp_path / "results.csv")))
+    assert [(r["variant"], r["delta_c"]) for r in table] == [("mtcm", "50")]
+    assert "| MTCM (no attention branches) | 1 |" in (tmp_path / "tables.md").read_text()
+    monkeypatch.setattr(experiment, "one_run", real)
+    rows = run_protocol([str(tiny)], tmp_path, jobs=1, **PROTOCOL)  # the same command again
+    assert len(list(csv.DictReader(open(tmp_path / "results.csv")))) == len(rows) == 3
