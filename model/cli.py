@@ -132,6 +132,10 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--relation-head", action=argparse.BooleanOptionalAction,
                    default=mdef.relation_head, dest="relation_head",
                    help="score landmarks and like-object comparisons (model/network.py)")
+    p.add_argument("--landmark-attention", type=float, default=mdef.landmark_attention,
+                   dest="landmark_attention", help="weight of J_lm, which shows the relation "
+                   "head where a templated instruction's landmarks are (model/loss.py; needs "
+                   "--relation-head); 0 = off")
     p.add_argument("--language-source", type=float, default=mdef.language_source,
                    dest="language_source", help="weight of J_lsrc, the source from the "
                    "instruction alone (model/loss.py); 0 = the paper's five terms")
@@ -154,7 +158,8 @@ def _model_kw(args) -> tuple[dict, dict]:
     widths = {"embed_dim": args.embed_dim} if args.embed_dim else {}  # else the preset's own
     return ({"dropout": args.dropout, "input_dropout": args.input_dropout,
              "branch_loss": args.branch_loss, "relation_head": args.relation_head,
-             "negative_k": args.negative_k, "language_source": args.language_source, **widths},
+             "negative_k": args.negative_k, "language_source": args.language_source,
+             "landmark_attention": args.landmark_attention, **widths},
             {"lr": args.lr, "betas": args.betas, "weight_decay": args.weight_decay,
              "lr_schedule": args.lr_schedule,
              "text_encoder": args.text_encoder, "backbone": args.backbone,

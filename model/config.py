@@ -33,6 +33,10 @@ class ModelConfig:
     # (loss.MTCMLoss.loss_lsrc; 0 = the paper's five terms).  full, seed 0, 5 epochs on ds1000:
     # test top-1 0.708 against 0.656; the object chosen lies in the source the instruction names
     # 98 % of the time against 72 % (mtcm eval).  Weights 0.1, 0.3 did not learn it in 5 epochs
+    landmark_attention: float = 0.0  # weight of J_lm (loss.MTCMLoss.loss_lm), which shows the
+    # relation head's landmark query the objects a templated instruction's frame names as its
+    # landmarks; needs relation_head.  Unsupervised, the query looked at a landmark 6 % of the
+    # time on ds1000's landmark test instructions, below chance (8 %; full, seed 0, 5 epochs)
     input_dropout: float = 0.0  # dropout on o_t, o_c and o_l before the perception MLPs
     margin: float = 0.2  # triplet / hinge margin on cosine similarities
     branch_loss: str = "triplet"  # J_l/J_t/J_c form; see loss.MTCMLoss ("embedding", the hinge
@@ -46,6 +50,9 @@ class ModelConfig:
     def __post_init__(self):
         if self.norm not in ("batch", "layer"):
             raise ValueError(f"norm must be batch or layer, got {self.norm!r}")
+        if self.landmark_attention and not self.relation_head:
+            raise ValueError("landmark_attention supervises the relation head's landmark query: "
+                             "it needs relation_head (--relation-head)")
         if self.variant not in VARIANTS:
             raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {self.variant!r}")
 

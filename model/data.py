@@ -81,12 +81,23 @@ def collate_negatives(samples: list[Sample], sets: list["FeatureSet"],
     return {"neg_tokens": tokens, "neg_lengths": lengths, "neg_has": torch.tensor(has)}
 
 
+def landmarks(s: Sample) -> list[bool]:
+    """Per candidate of s's scene: is it one of the landmarks its instruction's frame names
+    (category, and colour where the frame gives one), the target aside?  All False for an
+    instruction without a frame (people's, PFN-PIC's): J_lm then says nothing about it."""
+    named = (s.instruction.get("frame") or {}).get("landmarks") or []
+    return [i != s.target and any(o["category"] == m["category"]
+                                  and m.get("color", o["color"]) == o["color"] for m in named)
+            for i, o in enumerate(s.scene["objects"])]
+
+
 def collate(samples: list[Sample], sets: list[FeatureSet]) -> dict[str, torch.Tensor]:
     texts = [sets[s.dataset].feats["text"][s.instruction["instruction_id"]] for s in samples]
     tokens, lengths = _tokens(texts)
-    f_t, f_c, x_r, owner, slots = [], [], [], [], []
+    f_t, f_c, x_r, owner, slots, marks = [], [], [], [], [], []
     for b, s in enumerate(samples):
         fs = sets[s.dataset].feats
+        marks += landmarks(s)
         for o in s.scene["objects"]:
             key = (s.scene["scene_id"], o["object_id"])
             f_t.append(fs["target"][key])
@@ -102,13 +113,14 @@ def collate(samples: list[Sample], sets: list[FeatureSet]) -> dict[str, torch.Te
             "owner": torch.tensor(owner),  # (M,)
             "target": torch.tensor([s.target for s in samples]),  # (B,) index within the sample
             "source": torch.tensor([s.source for s in samples]),  # (B,)
-            "slots": torch.tensor(slots)}  # (M,) source slot of every candidate
+            "slots": torch.tensor(slots),  # (M,) source slot of every candidate
+            "landmark": torch.tensor(marks, dtype=torch.bool)}  # (M,) named as a landmark
 
 
 def subset(batch: dict[str, torch.Tensor], keep: torch.Tensor) -> dict[str, torch.Tensor]:
     """The batch restricted to the candidates ``keep`` (sorted indices); the per-sample entries
     (tokens, lengths, target, source) are unchanged, so ``target`` must not be used on it."""
     out = dict(batch)
-    for k in ("f_t", "f_c", "x_r", "owner", "slots"):
+    for k in ("f_t", "f_c", "x_r", "owner", "slots", "landmark"):
         out[k] = batch[k][keep]  # (M', ...)
     return out

@@ -1,4 +1,4 @@
-"""The five MTCM-AB terms, one method each, weighted by the paper's lambdas (and J_lsrc).
+"""The five MTCM-AB terms, one method each, weighted by the paper's lambdas (and J_lsrc, J_lm).
 
 Negatives always come from the same image: for each sample, the hardest other candidate of its
 own scene (j) and a second one drawn uniformly (k).  Branch hinge terms (J_l, J_t, J_c) pull the
@@ -125,11 +125,35 @@ class MTCMLoss(nn.Module):
         share = 1.0 if box_count is None else float(box.sum()) / box_count  # 1.0 in one process
         return F.cross_entropy(out["lang_source_logits"][box], source[box]) * share
 
+    def loss_lm(self, out, landmarks=None, landmark_count=None):
+        """Not in the paper: -log of the probability that the relation head's landmark query
+        puts on the objects an instruction's frame names as its landmarks (any of them: "the
+        black book" may fit two), for the samples that name one (``data.landmarks``).
+        Unsupervised, the query never found the landmark (6 % on ds1000's landmark test
+        instructions against 8 % by chance), so the head could not tell "left of the red
+        ball"; the frame is the generator's own record of what the words refer to.
+        ``landmarks`` = (owner, marked), both (M,) over every candidate of the batch, as
+        ``out["landmark_logp"]``.  ``landmark_count``: as ``box_count`` in ``loss_lsrc``, the
+        global batch's samples that name a landmark (None: this batch's own).  0 without the
+        head, or where no sample names a landmark."""
+        zero = out["score"].new_zeros(())
+        if "landmark_logp" not in out or landmarks is None or not landmarks[1].any():
+            return zero
+        from .network import padded
+        owner, marked = landmarks
+        B, N, pos = padded(owner)
+        grid = torch.full((B, N), float("-inf"), dtype=zero.dtype)  # (B, N)
+        grid[owner, pos] = out["landmark_logp"].masked_fill(~marked, float("-inf"))
+        named = torch.zeros(B, dtype=torch.bool).index_fill_(0, owner[marked], True)  # (B,)
+        share = 1.0 if landmark_count is None else float(named.sum()) / landmark_count
+        return -torch.logsumexp(grid[named], dim=1).mean() * share  # rows with a landmark only
+
     def forward(self, out, owner, target, source, seeds=None, pairs=None,
-                neg_has=None, box_count=None) -> dict[str, torch.Tensor]:
+                neg_has=None, box_count=None, landmarks=None,
+                landmark_count=None) -> dict[str, torch.Tensor]:
         """``pairs`` = (pos, j, k, has) already mined (``train.mine_negatives``); else mined here.
         ``neg_has`` (B,): which samples' ``out["l_neg"]`` is a real negative instruction.
-        ``box_count``: see ``loss_lsrc``."""
+        ``box_count``: see ``loss_lsrc``; ``landmarks``, ``landmark_count``: see ``loss_lm``."""
         pos, j, k, has = pairs if pairs is not None else self.negatives(out["score"], owner,
                                                                         target, seeds)
         has = has.float()
@@ -139,5 +163,7 @@ class MTCMLoss(nn.Module):
                   "c": self.loss_c(out, pos, j, k, has, owner),
                   "src": self.loss_src(out, pos, source),
                   "lsrc": self.loss_lsrc(out, source, box_count)}
+        if self.weights.get("lm"):
+            losses["lm"] = self.loss_lm(out, landmarks, landmark_count)
         losses["total"] = sum(self.weights[name] * value for name, value in losses.items())
         return losses

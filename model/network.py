@@ -109,7 +109,9 @@ class RelationHead(nn.Module):
     candidate while the heavy branches run on the mined ones); each candidate gets the attended
     geometry of the others relative to itself, and an MLP of that and the instruction gives an
     additive score in (-1, 1) (tanh: unbounded, it let the hinge terms run away, measured loss
-    165 in the second epoch).  Softmax over other candidates only; a lone candidate gets zeros."""
+    165 in the second epoch).  Softmax over other candidates only; a lone candidate gets zeros.
+    Returns that score and, per candidate, the log-probability the landmark query gives it
+    among all of its image's candidates, which J_lm supervises (``landmark_attention``)."""
 
     GEOM = 7
 
@@ -148,7 +150,12 @@ class RelationHead(nn.Module):
         w = torch.softmax(logits, dim=-1) * other[:, None]  # (B, 2, N_i, N_j); lone -> 0
         g = torch.einsum("bhij,bijg->bihg", w, self.geometry(box))  # (B, N, 2, G)
         rel = g.reshape(B, N, 2 * self.GEOM)[owner, pos]  # (M, 2G)
-        return torch.tanh(self.out(torch.cat([rel, lang[owner]], dim=1))).squeeze(1)  # (M,)
+        bonus = torch.tanh(self.out(torch.cat([rel, lang[owner]], dim=1))).squeeze(1)  # (M,)
+        # Where the landmark query looks, over all of the image's candidates: what J_lm
+        # supervises (loss.MTCMLoss.loss_lm).  The target is left in: J_lm names only others.
+        look = torch.einsum("bnk,bk->bn", kp, q[:, 0]) / K ** 0.5  # (B, N)
+        look = torch.log_softmax(look.masked_fill(~valid, -1e9), dim=1)[owner, pos]  # (M,)
+        return bonus, look
 
 
 class MTCMAB(nn.Module):
@@ -202,9 +209,9 @@ class MTCMAB(nn.Module):
             lang, l_neg, o_l, a_l = both[:B], both[B:], o_both[:B], a_both[:B]  # (B, E) ...
         else:
             lang, o_l, a_l = self.language(tokens, lengths)  # (B, E), (B, Dlab)
-        bonus = 0.0
+        bonus, out = 0.0, {}
         if self.relation is not None:
-            bonus = self.relation(f_t, x_r, owner, lang)  # (M,)
+            bonus, out["landmark_logp"] = self.relation(f_t, x_r, owner, lang)  # (M,), (M,)
         if keep is not None:
             f_t, f_c, x_r, owner = f_t[keep], f_c[keep], x_r[keep], owner[keep]
             bonus = bonus[keep] if self.relation is not None else bonus
@@ -214,7 +221,8 @@ class MTCMAB(nn.Module):
         v = F.normalize(self.visual(vis_in), dim=1)  # (M, E)
         score = (v * lang[owner]).sum(dim=1) + bonus  # (M,) cosine similarity (+ relations)
         src_logits = self.source(torch.cat([v, lang[owner]], dim=1))  # (M, S)
-        out = {} if l_neg is None else {"l_neg": l_neg}
+        if l_neg is not None:
+            out["l_neg"] = l_neg
         if self.lang_source is not None:
             out["lang_source_logits"] = self.lang_source(lang)  # (B, S)
         return {**out, "score": score, "source_logits": src_logits, "v": v, "l": lang,
@@ -233,4 +241,5 @@ def build(cfg: ModelConfig):
     weights = {k: (w if k in ("p", "src") or k in BRANCH_TERMS[cfg.variant] else 0.0)
                for k, w in cfg.weights.items()}
     weights["lsrc"] = cfg.language_source
+    weights["lm"] = cfg.landmark_attention
     return MTCMAB(cfg), MTCMLoss(weights, cfg.margin, cfg.branch_loss, cfg.negative_k)

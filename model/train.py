@@ -15,7 +15,7 @@ from tqdm import tqdm
 from scenegen.dataset import Dataset
 
 from .config import ModelConfig, TrainConfig
-from .data import FeatureSet, Sample, collate, collate_negatives, subset
+from .data import FeatureSet, Sample, collate, collate_negatives, landmarks, subset
 from .features import BOX_SLOTS, FeatureStore
 from .network import build
 
@@ -193,9 +193,14 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
             # J_lsrc averages over box samples, which the processes need not share equally:
             # each scales its mean to the global batch's count (loss.MTCMLoss.loss_lsrc).
             boxes = sum(train_s[order[q]].source < len(BOX_SLOTS) for q in positions)
+            named = (sum(any(landmarks(train_s[order[q]])) for q in positions)
+                     if cfg.landmark_attention else 0)  # J_lm's samples, likewise
+            share = len(mine) / len(positions)
             losses = criterion(forward(net, batch, keep), small["owner"], None, small["source"],
                                pairs=pairs, neg_has=batch.get("neg_has"),
-                               box_count=boxes * len(mine) / len(positions))
+                               box_count=boxes * share,
+                               landmarks=(batch["owner"], batch["landmark"]),
+                               landmark_count=named * share)
             opt.zero_grad()
             # Scaled so that DDP's average over processes is the global batch's mean gradient.
             (losses["total"] * (len(mine) * world / len(positions))).backward()

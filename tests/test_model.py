@@ -81,7 +81,7 @@ def test_losses_and_same_image_negatives(sets):
     assert crit_mtcm.weights["l"] == crit_mtcm.weights["t"] == crit_mtcm.weights["c"] == 0
     assert build(ModelConfig(variant="lab+tab"))[1].weights == {"c": 0.0, "t": 1.0, "l": 1.0,
                                                                 "p": 1.0, "src": 0.1,
-                                                                "lsrc": 1.0}
+                                                                "lsrc": 1.0, "lm": 0.0}
 
 
 def test_mined_sub_batch_gives_the_full_batch_loss(sets):

@@ -48,11 +48,11 @@ def test_relation_head_looks_only_at_its_own_image():
     head = RelationHead(8, 13, 16)
     f_t, x_r, owner, lang = scene_batch()
     head.requires_grad_(False)
-    base = head(f_t, x_r, owner, lang)
+    base, _ = head(f_t, x_r, owner, lang)
     assert base.shape == (len(owner),) and float(base.abs().max()) < 1  # tanh-bounded
     moved = x_r.clone()
     moved[owner == 2] = torch.rand(int((owner == 2).sum()), 13)
-    after = head(f_t, moved, owner, lang)
+    after, _ = head(f_t, moved, owner, lang)
     assert torch.equal(base[owner != 2], after[owner != 2])
     assert not torch.allclose(base[owner == 2], after[owner == 2])
     # A candidate alone in its image has no others to relate to: its geometry is all zeros.
@@ -100,14 +100,14 @@ def test_relation_head_learns_what_one_candidate_cannot_tell():
     owner = torch.arange(B).repeat_interleave(n)
     for _ in range(300):
         f_t, x_r, lang, target = task()
-        logits = head(f_t, x_r, owner, lang).view(B, n) * 10
+        logits = head(f_t, x_r, owner, lang)[0].view(B, n) * 10
         loss = torch.nn.functional.cross_entropy(logits, target)
         opt.zero_grad()
         loss.backward()
         opt.step()
     f_t, x_r, lang, target = task()
     with torch.no_grad():
-        acc = float((head(f_t, x_r, owner, lang).view(B, n).argmax(1) == target).float().mean())
+        acc = float((head(f_t, x_r, owner, lang)[0].view(B, n).argmax(1) == target).float().mean())
     assert acc > 0.8, acc  # chance is 1 / 5
 
 
