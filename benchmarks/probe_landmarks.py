@@ -1,0 +1,61 @@
+"""Where a trained relation head's landmark query looks: for each test instruction whose frame
+names a landmark present in the scene, is the candidate the query weighs most (the target aside)
+one of the named landmarks (``data.landmarks``)?  Beside it, the same for a uniform guess among
+the other candidates, and the top-1 of those instructions, for each checkpoint given.
+
+    python benchmarks/probe_landmarks.py DATASET CHECKPOINT [CHECKPOINT ...]
+
+A checkpoint without the relation head (``--relation-head``) has no landmark query; it is named
+and skipped.
+"""
+from __future__ import annotations
+
+import argparse
+
+import torch
+
+from model.data import collate, landmarks
+from model.train import encoder_kw, forward, load_checkpoint, load_sets
+
+
+@torch.no_grad()
+def probe(model, samples, sets) -> dict[str, float]:
+    found, chance, right = [], [], []
+    for i in range(0, len(samples), 64):
+        chunk = samples[i:i + 64]
+        b = collate(chunk, sets)
+        out = forward(model, b)
+        for n, s in enumerate(chunk):
+            idx = torch.nonzero(b["owner"] == n).squeeze(1)
+            look = out["landmark_logp"][idx].clone()  # (N,)
+            look[s.target] = float("-inf")
+            marked = landmarks(s)
+            found.append(marked[int(look.argmax())])
+            chance.append(sum(marked) / (len(marked) - 1))
+            right.append(int(out["score"][idx].argmax()) == s.target)
+    mean = lambda xs: sum(xs) / len(xs)  # noqa: E731
+    return {"n": len(found), "found": mean(found), "chance": mean(chance), "top1": mean(right)}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("dataset")
+    ap.add_argument("checkpoints", nargs="+")
+    ap.add_argument("--split", default="test")
+    args = ap.parse_args()
+    print(f"{'checkpoint':<50} {'n':>5} {'query on a landmark':>20} {'chance':>7} {'top-1':>6}")
+    for path in args.checkpoints:
+        model, cfg, tcfg, _ = load_checkpoint(path)
+        if not cfg.relation_head:
+            print(f"{path:<50} no relation head: skipped")
+            continue
+        sets = load_sets([args.dataset], tcfg.delta_c, False, **encoder_kw(tcfg))
+        samples = [s for s in sets[0].samples(args.split) if any(landmarks(s))]
+        r = probe(model, samples, sets)
+        print(f"{path:<50} {r['n']:>5} {r['found']:>20.3f} {r['chance']:>7.3f} {r['top1']:>6.3f}",
+              flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
