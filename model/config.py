@@ -29,6 +29,10 @@ class ModelConfig:
     dropout: float = 0.1
     relation_head: bool = False  # network.RelationHead: not in the paper, so off by default;
     # measured +0.8 points val top-1 at 4 epochs (0.605 vs 0.597, one seed: within noise)
+    relation_language: str = "o_l"  # what the relation head's queries read: LAB's output o_l,
+    # which holds the whole instruction, or l ("l", before J_lm), which is trained to match the
+    # target and need not say what the landmark is; with J_lm on l, full at 5 epochs fell to val
+    # 0.457 at epoch 3 against 0.606 without the head (J_lm pulled l off the target)
     language_source: float = 1.0  # weight of J_lsrc, the source from the instruction alone
     # (loss.MTCMLoss.loss_lsrc; 0 = the paper's five terms).  full, seed 0, 5 epochs on ds1000:
     # test top-1 0.708 against 0.656; the object chosen lies in the source the instruction names
@@ -50,6 +54,8 @@ class ModelConfig:
     def __post_init__(self):
         if self.norm not in ("batch", "layer"):
             raise ValueError(f"norm must be batch or layer, got {self.norm!r}")
+        if self.relation_language not in ("o_l", "l"):
+            raise ValueError(f"relation_language must be o_l or l, got {self.relation_language!r}")
         if self.landmark_attention and not self.relation_head:
             raise ValueError("landmark_attention supervises the relation head's landmark query: "
                              "it needs relation_head (--relation-head)")

@@ -184,7 +184,9 @@ class MTCMAB(nn.Module):
         # probe found the named box in l 25 % of the time, which is chance; loss.loss_lsrc).
         self.lang_source = (nn.Linear(cfg.embed_dim, cfg.n_source_slots)
                             if cfg.language_source else None)
-        self.relation = (RelationHead(cfg.target_dim, cfg.relation_dim, cfg.embed_dim)
+        self.relation_language = cfg.relation_language
+        lang_dim = self.lab.dim if cfg.relation_language == "o_l" else cfg.embed_dim
+        self.relation = (RelationHead(cfg.target_dim, cfg.relation_dim, lang_dim)
                          if cfg.relation_head else None)
 
     def language(self, tokens, lengths):
@@ -211,7 +213,8 @@ class MTCMAB(nn.Module):
             lang, o_l, a_l = self.language(tokens, lengths)  # (B, E), (B, Dlab)
         bonus, out = 0.0, {}
         if self.relation is not None:
-            bonus, out["landmark_logp"] = self.relation(f_t, x_r, owner, lang)  # (M,), (M,)
+            words = o_l if self.relation_language == "o_l" else lang
+            bonus, out["landmark_logp"] = self.relation(f_t, x_r, owner, words)  # (M,), (M,)
         if keep is not None:
             f_t, f_c, x_r, owner = f_t[keep], f_c[keep], x_r[keep], owner[keep]
             bonus = bonus[keep] if self.relation is not None else bonus

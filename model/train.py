@@ -256,7 +256,8 @@ def save(path, model, cfg, tcfg, roots, epoch, best, history, opt=None, stale=0,
     tmp.replace(path)
 
 
-BEFORE_THEIR_TIME = {"language_source": 0.0}  # ModelConfig fields added with a new default
+# ModelConfig fields added with a new default: the value of a checkpoint written before them.
+BEFORE_THEIR_TIME = {"language_source": 0.0, "relation_language": "l"}
 
 
 def load_checkpoint(path):

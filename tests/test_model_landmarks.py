@@ -120,3 +120,25 @@ def test_landmark_attention_needs_the_relation_head_and_reaches_the_run(tiny, tm
     assert mtcm(["train", str(tiny), "--out", str(tmp_path / "b"), "--epochs", "1",
                  "--landmark-attention", "1", "--quiet"]) == 2
     assert "needs relation_head (--relation-head)" in capsys.readouterr().err
+
+
+def test_a_relation_head_from_before_relation_language_loads_as_it_was_trained(tmp_path):
+    """Relation heads written before the setting read l; such a checkpoint has no
+    relation_language and must load with "l", whose query weights have l's width."""
+    from dataclasses import asdict
+
+    from model.config import TrainConfig
+    from model.train import load_checkpoint
+    old = ModelConfig(relation_head=True, relation_language="l")
+    model, _ = build(old)
+    config = old.to_dict()
+    del config["relation_language"]  # as written before the setting existed
+    torch.save({"model": model.state_dict(), "config": config, "train": asdict(TrainConfig())},
+               tmp_path / "old.pt")
+    loaded, cfg, _, _ = load_checkpoint(tmp_path / "old.pt")
+    assert cfg.relation_language == "l"
+    assert loaded.relation.query.in_features == old.embed_dim
+    assert build(ModelConfig(relation_head=True))[0].relation.query.in_features == \
+        build(ModelConfig())[0].lab.dim  # new heads read LAB's output
+    with pytest.raises(ValueError, match="relation_language must be o_l or l"):
+        ModelConfig(relation_language="words")
