@@ -29,10 +29,10 @@ class ModelConfig:
     dropout: float = 0.1
     relation_head: bool = False  # network.RelationHead: not in the paper, so off by default;
     # measured +0.8 points val top-1 at 4 epochs (0.605 vs 0.597, one seed: within noise)
-    relation_language: str = "o_l"  # what the relation head's queries read: LAB's output o_l,
-    # which holds the whole instruction, or l ("l", before J_lm), which is trained to match the
-    # target and need not say what the landmark is; with J_lm on l, full at 5 epochs fell to val
-    # 0.457 at epoch 3 against 0.606 without the head (J_lm pulled l off the target)
+    relation_language: str = "o_l"  # what the relation head's queries read: LAB's output o_l
+    # (detached, network.MTCMAB.forward), which holds the whole instruction, or l ("l", before
+    # J_lm), which is trained to match the target and need not say what the landmark is; with
+    # J_lm on l, full at 5 epochs fell to val 0.457 at epoch 3 against 0.606 without the head
     language_source: float = 1.0  # weight of J_lsrc, the source from the instruction alone
     # (loss.MTCMLoss.loss_lsrc; 0 = the paper's five terms).  full, seed 0, 5 epochs on ds1000:
     # test top-1 0.708 against 0.656; the object chosen lies in the source the instruction names
@@ -40,7 +40,9 @@ class ModelConfig:
     landmark_attention: float = 0.0  # weight of J_lm (loss.MTCMLoss.loss_lm), which shows the
     # relation head's landmark query the objects a templated instruction's frame names as its
     # landmarks; needs relation_head.  Unsupervised, the query looked at a landmark 6 % of the
-    # time on ds1000's landmark test instructions, below chance (8 %; full, seed 0, 5 epochs)
+    # time on ds1000's landmark test instructions, below chance (8 %; full, seed 0, 5 epochs);
+    # at 0.3 it does 37 %, but landmark top-1 54.6 % against 52.5 %, test 69.4 % against 70.7 %
+    # without the head (benchmarks/probe_landmarks.py, README), so it is off by default
     input_dropout: float = 0.0  # dropout on o_t, o_c and o_l before the perception MLPs
     margin: float = 0.2  # triplet / hinge margin on cosine similarities
     branch_loss: str = "triplet"  # J_l/J_t/J_c form; see loss.MTCMLoss ("embedding", the hinge

@@ -142,3 +142,18 @@ def test_a_relation_head_from_before_relation_language_loads_as_it_was_trained(t
         build(ModelConfig())[0].lab.dim  # new heads read LAB's output
     with pytest.raises(ValueError, match="relation_language must be o_l or l"):
         ModelConfig(relation_language="words")
+
+
+def test_lm_trains_the_relation_head_and_leaves_lab_alone():
+    """The head reads LAB's output without its gradient: J_lm must not pull LAB off the target."""
+    model, loss = build(ModelConfig(relation_head=True, landmark_attention=1.0))
+    g = torch.Generator().manual_seed(0)
+    cfg, owner = ModelConfig(), torch.tensor([0, 0, 0, 1, 1])
+    out = model(torch.randn(2, 6, cfg.text_dim, generator=g), torch.tensor([6, 4]),
+                torch.randn(5, cfg.target_dim, generator=g),
+                torch.randn(5, cfg.context_channels, 8, 8, generator=g),
+                torch.rand(5, cfg.relation_dim, generator=g), owner)
+    marked = torch.tensor([False, True, False, False, True])
+    loss.loss_lm(out, (owner, marked)).backward()
+    assert model.relation.query.weight.grad.abs().sum() > 0
+    assert all(p.grad is None for p in model.lab.parameters())
