@@ -214,7 +214,7 @@ class MTCMAB(nn.Module):
         bonus, out = 0.0, {}
         if self.relation is not None:
             # o_l without its gradient: J_lm back through LAB cost full 7 points of test top-1
-            # at 5 epochs (63.6 % against 69.4 % detached; README), pulling LAB off the target.
+            # at 5 epochs (63.5 % against 69.4 % detached; README), pulling LAB off the target.
             words = o_l.detach() if self.relation_language == "o_l" else lang
             bonus, out["landmark_logp"] = self.relation(f_t, x_r, owner, words)  # (M,), (M,)
         if keep is not None:
