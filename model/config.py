@@ -32,7 +32,8 @@ class ModelConfig:
     relation_language: str = "o_l"  # what the relation head's queries read: LAB's output o_l
     # (detached, network.MTCMAB.forward), which holds the whole instruction, or l ("l", before
     # J_lm), which is trained to match the target and need not say what the landmark is; with
-    # J_lm on l, full at 5 epochs fell to val 0.457 at epoch 3 against 0.606 without the head
+    # J_lm (weight 1) on l, full fell to val 0.457 at epoch 3 against 0.606 without the head.
+    # The relation_head figures above were measured on l
     language_source: float = 1.0  # weight of J_lsrc, the source from the instruction alone
     # (loss.MTCMLoss.loss_lsrc; 0 = the paper's five terms).  full, seed 0, 5 epochs on ds1000:
     # test top-1 0.708 against 0.656; the object chosen lies in the source the instruction names
