@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -20,10 +19,9 @@ from pathlib import Path
 
 import torch
 
+from bench_model import boxes_dataset  # benchmarks/ is on the path when run as a script
 from model.experiment import run_protocol
 from model.train import load_sets
-
-BIN = Path(sys.executable).parent
 
 
 def timed(root, out, jobs, epochs) -> tuple[float, list[dict]]:
@@ -41,12 +39,7 @@ def main() -> int:
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="bench-jobs-"))
     try:
-        root = Path(args.dataset) if args.dataset else tmp / "d100"
-        if not args.dataset:
-            print("making 100 boxes scenes with 2 instructions per target ...", flush=True)
-            subprocess.run([str(BIN / "scenegen"), "--scenes", "100", "--out", str(root),
-                            "--instructions", "2", "--quiet"], check=True,
-                           stdout=subprocess.DEVNULL)
+        root = boxes_dataset(args.dataset, tmp, 100, 2)
         load_sets([root], 50, progress=False)  # caches first: neither timing pays for them
         one, rows1 = timed(root, tmp / "one", 1, args.epochs)
         many, rowsn = timed(root, tmp / "many", args.jobs, args.epochs)

@@ -29,17 +29,27 @@ from scenegen.dataset import Dataset
 BIN = Path(sys.executable).parent
 
 
+def boxes_dataset(given: str | None, tmp: Path, scenes: int, per_target: int) -> Path:
+    """The dataset a benchmark was given, or ``scenes`` boxes scenes with ``per_target``
+    templated instructions per target, made under ``tmp``."""
+    if given:
+        return Path(given)
+    root = tmp / f"d{scenes}"
+    print(f"making {scenes} boxes scenes with {per_target} instructions per target ...",
+          flush=True)
+    subprocess.run([str(BIN / "scenegen"), "--scenes", str(scenes), "--out", str(root),
+                    "--instructions", str(per_target), "--quiet"], check=True,
+                   stdout=subprocess.DEVNULL)
+    return root
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--dataset", help="a dataset with instructions (default: make 300 scenes)")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="bench-model-"))
     try:
-        root = Path(args.dataset) if args.dataset else tmp / "d300"
-        if not args.dataset:
-            print("making 300 boxes scenes with 3 instructions per target ...", flush=True)
-            subprocess.run([str(BIN / "scenegen"), "--scenes", "300", "--out", str(root),
-                            "--instructions", "3", "--quiet"], check=True, stdout=subprocess.DEVNULL)
+        root = boxes_dataset(args.dataset, tmp, 300, 3)
         ds = Dataset(root)
         n_cand = sum(len(s["objects"]) for s in ds.scenes())
         n_ins = len(ds.instructions())
