@@ -135,7 +135,10 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--landmark-attention", type=float, default=mdef.landmark_attention,
                    dest="landmark_attention", help="weight of J_lm, which shows the relation "
                    "head where a templated instruction's landmarks are (model/loss.py; needs "
-                   "--relation-head); 0 = off")
+                   "--relation-head or --landmark-relation); 0 = off")
+    p.add_argument("--landmark-relation", type=float, default=mdef.landmark_relation,
+                   dest="landmark_relation", help="weight of J_rel: adds the landmark relation "
+                   "(model/relations.py), taught by templated frames; 0 = off")
     p.add_argument("--language-source", type=float, default=mdef.language_source,
                    dest="language_source", help="weight of J_lsrc, the source from the "
                    "instruction alone (model/loss.py); 0 = the paper's five terms")
@@ -159,7 +162,8 @@ def _model_kw(args) -> tuple[dict, dict]:
     return ({"dropout": args.dropout, "input_dropout": args.input_dropout,
              "branch_loss": args.branch_loss, "relation_head": args.relation_head,
              "negative_k": args.negative_k, "language_source": args.language_source,
-             "landmark_attention": args.landmark_attention, **widths},
+             "landmark_attention": args.landmark_attention,
+             "landmark_relation": args.landmark_relation, **widths},
             {"lr": args.lr, "betas": args.betas, "weight_decay": args.weight_decay,
              "lr_schedule": args.lr_schedule,
              "text_encoder": args.text_encoder, "backbone": args.backbone,

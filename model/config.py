@@ -44,6 +44,9 @@ class ModelConfig:
     # time on ds1000's landmark test instructions, below chance (8 %; full, seed 0, 5 epochs);
     # at 0.3 it does 37 %, but landmark top-1 54.6 % against 52.5 %, test 69.4 % against 70.7 %
     # without the head (benchmarks/probe_landmarks.py, README), so it is off by default
+    landmark_relation: float = 0.0  # weight of J_rel (loss.MTCMLoss.loss_rel); > 0 adds
+    # relations.LandmarkRelation, whose landmark query looks the landmark up in the candidates'
+    # v and whose relation logit the scene graph's predicate supervises.  Not in the paper
     input_dropout: float = 0.0  # dropout on o_t, o_c and o_l before the perception MLPs
     margin: float = 0.2  # triplet / hinge margin on cosine similarities
     branch_loss: str = "triplet"  # J_l/J_t/J_c form; see loss.MTCMLoss ("embedding", the hinge
@@ -59,9 +62,16 @@ class ModelConfig:
             raise ValueError(f"norm must be batch or layer, got {self.norm!r}")
         if self.relation_language not in ("o_l", "l"):
             raise ValueError(f"relation_language must be o_l or l, got {self.relation_language!r}")
-        if self.landmark_attention and not self.relation_head:
-            raise ValueError("landmark_attention supervises the relation head's landmark query: "
-                             "it needs relation_head (--relation-head)")
+        if self.landmark_attention and not (self.relation_head or self.landmark_relation):
+            raise ValueError("landmark_attention supervises a landmark query: it needs "
+                             "relation_head (--relation-head) or landmark_relation "
+                             "(--landmark-relation)")
+        if self.relation_head and self.landmark_relation:
+            raise ValueError("relation_head and landmark_relation are two relation heads: "
+                             "choose one")
+        if self.landmark_relation < 0 or self.landmark_attention < 0:
+            raise ValueError("landmark_relation and landmark_attention are loss weights: "
+                             "they must be >= 0")
         if self.variant not in VARIANTS:
             raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {self.variant!r}")
 

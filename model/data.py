@@ -91,13 +91,38 @@ def landmarks(s: Sample) -> list[bool]:
             for i, o in enumerate(s.scene["objects"])]
 
 
+def relation_holds(s: Sample) -> list[bool] | None:
+    """Per candidate of s's scene: does it stand in the relation its instruction's frame names
+    to one of the frame's landmarks, by the scene graph's own predicate (what the generator
+    meant by "left of")?  Every candidate holds for a frame without a relation, so J_rel
+    teaches the landmark relation to rank nothing there; None without a frame (people's,
+    PFN-PIC's): J_rel says nothing about it."""
+    from scenegen.language.frames import Ref, resolve_ref
+    from scenegen.language.graph import SceneGraph
+    frame = s.instruction.get("frame")
+    if not frame:
+        return None
+    ids = [o["object_id"] for o in s.scene["objects"]]
+    rel = frame.get("relation")
+    if not rel:
+        return [True] * len(ids)
+    graph = SceneGraph(s.scene)
+    marks = [resolve_ref(Ref(**m), graph) for m in frame.get("landmarks", ())]
+    if rel == "between":
+        return [any(graph.between(i, b, c) for b in marks[0] for c in marks[1]) for i in ids]
+    return [any(graph.relation(rel, i, m) for m in marks[0]) for i in ids]
+
+
 def collate(samples: list[Sample], sets: list[FeatureSet]) -> dict[str, torch.Tensor]:
     texts = [sets[s.dataset].feats["text"][s.instruction["instruction_id"]] for s in samples]
     tokens, lengths = _tokens(texts)
-    f_t, f_c, x_r, owner, slots, marks = [], [], [], [], [], []
+    f_t, f_c, x_r, owner, slots, marks, holds, known = [], [], [], [], [], [], [], []
     for b, s in enumerate(samples):
         fs = sets[s.dataset].feats
         marks += landmarks(s)
+        h = relation_holds(s)
+        holds += h or [False] * len(s.scene["objects"])
+        known += [h is not None] * len(s.scene["objects"])
         for o in s.scene["objects"]:
             key = (s.scene["scene_id"], o["object_id"])
             f_t.append(fs["target"][key])
@@ -114,13 +139,15 @@ def collate(samples: list[Sample], sets: list[FeatureSet]) -> dict[str, torch.Te
             "target": torch.tensor([s.target for s in samples]),  # (B,) index within the sample
             "source": torch.tensor([s.source for s in samples]),  # (B,)
             "slots": torch.tensor(slots),  # (M,) source slot of every candidate
-            "landmark": torch.tensor(marks, dtype=torch.bool)}  # (M,) named as a landmark
+            "landmark": torch.tensor(marks, dtype=torch.bool),  # (M,) named as a landmark
+            "holds": torch.tensor(holds, dtype=torch.bool),  # (M,) fits the frame's relation
+            "holds_known": torch.tensor(known, dtype=torch.bool)}  # (M,) its sample has a frame
 
 
 def subset(batch: dict[str, torch.Tensor], keep: torch.Tensor) -> dict[str, torch.Tensor]:
     """The batch restricted to the candidates ``keep`` (sorted indices); the per-sample entries
     (tokens, lengths, target, source) are unchanged, so ``target`` must not be used on it."""
     out = dict(batch)
-    for k in ("f_t", "f_c", "x_r", "owner", "slots", "landmark"):
+    for k in ("f_t", "f_c", "x_r", "owner", "slots", "landmark", "holds", "holds_known"):
         out[k] = batch[k][keep]  # (M', ...)
     return out

@@ -1,4 +1,5 @@
-"""The five MTCM-AB terms, one method each, weighted by the paper's lambdas (and J_lsrc, J_lm).
+"""The five MTCM-AB terms, one method each, weighted by the paper's lambdas (and J_lsrc, J_lm,
+J_rel).
 
 Negatives always come from the same image: for each sample, the hardest other candidate of its
 own scene (j) and a second one drawn uniformly (k).  Branch hinge terms (J_l, J_t, J_c) pull the
@@ -139,7 +140,7 @@ class MTCMLoss(nn.Module):
         zero = out["score"].new_zeros(())
         if "landmark_logp" not in out or landmarks is None or not landmarks[1].any():
             return zero
-        from .network import padded
+        from .relations import padded
         owner, marked = landmarks
         B, N, pos = padded(owner)
         grid = torch.full((B, N), float("-inf"), dtype=zero.dtype)  # (B, N)
@@ -148,12 +149,31 @@ class MTCMLoss(nn.Module):
         share = 1.0 if landmark_count is None else float(named.sum()) / landmark_count
         return -torch.logsumexp(grid[named], dim=1).mean() * share  # rows with a landmark only
 
+    def loss_rel(self, out, relations=None, relation_count=None):
+        """Not in the paper: binary cross-entropy of the landmark relation's logit
+        (``relations.LandmarkRelation``) against the scene graph's predicate, on every candidate
+        of the samples with a frame (``data.relation_holds``; a frame without a relation: every
+        candidate holds).  ``relations`` = (holds, known), both (M,) over every candidate of the
+        batch, as ``out["relation_logit"]``.  ``relation_count``: as ``box_count`` in
+        ``loss_lsrc``, counted in candidates of the global batch with a frame (None: this
+        batch's own).  0 without the head, or where no sample has a frame."""
+        zero = out["score"].new_zeros(())
+        if "relation_logit" not in out or relations is None or not relations[1].any():
+            return zero
+        holds, known = relations
+        bce = F.binary_cross_entropy_with_logits(out["relation_logit"][known],
+                                                 holds[known].to(zero.dtype))
+        share = 1.0 if relation_count is None else float(known.sum()) / relation_count
+        return bce * share
+
     def forward(self, out, owner, target, source, seeds=None, pairs=None,
                 neg_has=None, box_count=None, landmarks=None,
-                landmark_count=None) -> dict[str, torch.Tensor]:
+                landmark_count=None, relations=None,
+                relation_count=None) -> dict[str, torch.Tensor]:
         """``pairs`` = (pos, j, k, has) already mined (``train.mine_negatives``); else mined here.
         ``neg_has`` (B,): which samples' ``out["l_neg"]`` is a real negative instruction.
-        ``box_count``: see ``loss_lsrc``; ``landmarks``, ``landmark_count``: see ``loss_lm``."""
+        ``box_count``: see ``loss_lsrc``; ``landmarks``, ``landmark_count``: see ``loss_lm``;
+        ``relations``, ``relation_count``: see ``loss_rel``."""
         pos, j, k, has = pairs if pairs is not None else self.negatives(out["score"], owner,
                                                                         target, seeds)
         has = has.float()
@@ -165,5 +185,7 @@ class MTCMLoss(nn.Module):
                   "lsrc": self.loss_lsrc(out, source, box_count)}
         if self.weights.get("lm"):
             losses["lm"] = self.loss_lm(out, landmarks, landmark_count)
+        if self.weights.get("rel"):
+            losses["rel"] = self.loss_rel(out, relations, relation_count)
         losses["total"] = sum(self.weights[name] * value for name, value in losses.items())
         return losses

@@ -15,6 +15,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from .config import ModelConfig
+from .relations import GEOM, LandmarkRelation, geometry, padded
 
 
 def mlp(d_in: int, hidden: int, layers: int, d_out: int, dropout: float,
@@ -92,15 +93,6 @@ class NCAB(nn.Module):
         return o_c, a_c.squeeze(1)  # a_c: (M, h, w), the visual explanation
 
 
-def padded(owner: torch.Tensor):
-    """Slot of every candidate in a (B, N) layout: candidates of a sample are contiguous and in
-    order (``data.collate``), so its index within the sample is its offset from the first."""
-    B = int(owner.max()) + 1
-    counts = torch.bincount(owner, minlength=B)  # (B,)
-    start = torch.cumsum(counts, 0) - counts
-    return B, int(counts.max()), torch.arange(len(owner)) - start[owner]  # within-sample index
-
-
 class RelationHead(nn.Module):
     """What scoring candidates one at a time cannot see: the landmark ("left of the red ball")
     and comparisons among objects of the described kind ("the biggest cup", "the leftmost").
@@ -113,7 +105,7 @@ class RelationHead(nn.Module):
     Returns that score and, per candidate, the log-probability the landmark query gives it
     among all of its image's candidates, which J_lm supervises (``landmark_attention``)."""
 
-    GEOM = 7
+    GEOM = GEOM
 
     def __init__(self, target_dim: int, relation_dim: int, lang_dim: int, key_dim: int = 64,
                  hidden: int = 64):
@@ -124,14 +116,7 @@ class RelationHead(nn.Module):
                                  nn.Linear(hidden, 1))
         self.key_dim = key_dim
 
-    @staticmethod
-    def geometry(box: torch.Tensor) -> torch.Tensor:
-        """box (B, N, 4) = cx, cy, w, h (image fractions) -> (B, N, N, G): j relative to i."""
-        c, area = box[..., :2], (box[..., 2] * box[..., 3]).clamp_min(1e-6)
-        d = c[:, None, :, :] - c[:, :, None, :]  # (B, N, N, 2): centre of j minus centre of i
-        dist = d.norm(dim=-1, keepdim=True)
-        dlog = (area.log()[:, None, :] - area.log()[:, :, None]).unsqueeze(-1)
-        return torch.cat([d, dist, dlog, (d > 0).to(d.dtype), (dlog > 0).to(d.dtype)], dim=-1)
+    geometry = staticmethod(geometry)
 
     def forward(self, f_t, x_r, owner, lang):
         B, N, pos = padded(owner)
@@ -188,18 +173,22 @@ class MTCMAB(nn.Module):
         lang_dim = self.lab.dim if cfg.relation_language == "o_l" else cfg.embed_dim
         self.relation = (RelationHead(cfg.target_dim, cfg.relation_dim, lang_dim)
                          if cfg.relation_head else None)
+        self.landmark_relation = (LandmarkRelation(self.lab.dim, cfg.embed_dim)
+                                  if cfg.landmark_relation else None)
 
     def language(self, tokens, lengths):
         o_l, a_l = self.lab(tokens, lengths)  # (B, Dlab)
         return F.normalize(self.linguistic(self.drop_in(o_l)), dim=1), o_l, a_l  # l: (B, E)
 
     def forward(self, tokens, lengths, f_t, f_c, x_r, owner, keep=None, neg_tokens=None,
-                neg_lengths=None):
+                neg_lengths=None, keys=None):
         """tokens (B, T, Dl); f_t (M, Dt), f_c (M, C, h, w), x_r (M, R) for all M candidates of
         the batch; owner (M,) = the sample each candidate belongs to.  ``keep`` (sorted indices):
         the candidates to score; the relation head still sees all of them, the other branches
         run on the kept ones only (training's mined sub-batch).  ``neg_tokens`` (B, T', Dl):
-        one other instruction of each sample's image, embedded as ``l_neg`` for J_p."""
+        one other instruction of each sample's image, embedded as ``l_neg`` for J_p.
+        ``keys`` (M, E): v of every candidate (the mining pass's), which the landmark relation
+        looks up the landmark in; without ``keep`` this pass's own v serves."""
         x_r = x_r[:, : self.relation_dim]  # checkpoints from before the in-source ranks use 10
         f_t = f_t[:, : self.target_dim]  # and those from before the colour histogram 1280
         B, l_neg = tokens.shape[0], None
@@ -218,6 +207,7 @@ class MTCMAB(nn.Module):
             # target.  (The head before J_lm read l, with its gradient: relation_language "l".)
             words = o_l.detach() if self.relation_language == "o_l" else lang
             bonus, out["landmark_logp"] = self.relation(f_t, x_r, owner, words)  # (M,), (M,)
+        box_all, owner_all = x_r[:, :4], owner
         if keep is not None:
             f_t, f_c, x_r, owner = f_t[keep], f_c[keep], x_r[keep], owner[keep]
             bonus = bonus[keep] if self.relation is not None else bonus
@@ -225,6 +215,14 @@ class MTCMAB(nn.Module):
         o_c, a_c = self.ncab(f_c)  # (M, Hc), (M, h, w)
         vis_in = torch.cat([self.drop_in(o_t), self.drop_in(o_c), x_r], dim=1)
         v = F.normalize(self.visual(vis_in), dim=1)  # (M, E)
+        if self.landmark_relation is not None:
+            if keys is None and keep is not None:
+                raise ValueError("the landmark relation needs keys: v of every candidate")
+            keys = v.detach() if keys is None else keys
+            logit, out["landmark_logp"] = self.landmark_relation(keys, box_all, owner_all,
+                                                                 o_l.detach())  # (M,), (M,)
+            out["relation_logit"] = logit
+            bonus = bonus + self.landmark_relation.bonus(logit if keep is None else logit[keep])
         score = (v * lang[owner]).sum(dim=1) + bonus  # (M,) cosine similarity (+ relations)
         src_logits = self.source(torch.cat([v, lang[owner]], dim=1))  # (M, S)
         if l_neg is not None:
@@ -248,4 +246,5 @@ def build(cfg: ModelConfig):
                for k, w in cfg.weights.items()}
     weights["lsrc"] = cfg.language_source
     weights["lm"] = cfg.landmark_attention
+    weights["rel"] = cfg.landmark_relation
     return MTCMAB(cfg), MTCMLoss(weights, cfg.margin, cfg.branch_loss, cfg.negative_k)

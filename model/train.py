@@ -28,12 +28,12 @@ def seed_everything(seed: int) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
 
 
-def forward(model, batch, keep=None):
+def forward(model, batch, keep=None, keys=None):
     dtype = next(model.parameters()).dtype  # features are float32; a float64 model casts them
     neg = batch.get("neg_tokens")
     return model(batch["tokens"].to(dtype), batch["lengths"], batch["f_t"].to(dtype),
                  batch["f_c"].to(dtype), batch["x_r"].to(dtype), batch["owner"], keep,
-                 None if neg is None else neg.to(dtype), batch.get("neg_lengths"))
+                 None if neg is None else neg.to(dtype), batch.get("neg_lengths"), keys)
 
 
 def mine_negatives(model, criterion, batch, seeds):
@@ -42,17 +42,19 @@ def mine_negatives(model, criterion, batch, seeds):
     still looks at every candidate).  The five loss terms only
     ever look at those three, so the result is the same objective at a third of the cost (the
     backward pass over all candidates of a 40-object scene dominated an epoch).  The mining pass
-    runs in eval mode, as hard-negative miners usually do, so dropout does not pick j."""
+    runs in eval mode, as hard-negative miners usually do, so dropout does not pick j.
+    Also returns that pass's v of every candidate: the landmark relation's keys."""
     was = model.training
     model.eval()
     with torch.no_grad():
-        score = forward(model, batch)["score"]  # (M,)
+        res = forward(model, batch)
+    score = res["score"]  # (M,)
     model.train(was)
     pos, j, k, has = criterion.negatives(score, batch["owner"], batch["target"], seeds)
     keep = torch.unique(torch.cat([pos, j, k]))  # (M',) sorted
     where = torch.full((len(batch["owner"]),), -1, dtype=torch.long)
     where[keep] = torch.arange(len(keep))
-    return keep, subset(batch, keep), (where[pos], where[j], where[k], has)
+    return keep, subset(batch, keep), (where[pos], where[j], where[k], has), res["v"]
 
 
 @torch.no_grad()
@@ -187,7 +189,7 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
             chunk = [train_s[order[q]] for q in mine]
             batch = collate(chunk, sets)
             seeds = [tcfg.seed * 1_000_003 + epoch * 100_003 + q for q in mine]
-            keep, small, pairs = mine_negatives(model, criterion, batch, seeds)
+            keep, small, pairs, keys = mine_negatives(model, criterion, batch, seeds)
             if criterion.negative_k == "instruction":
                 batch.update(collate_negatives(chunk, sets, seeds))
             # J_lsrc averages over box samples, which the processes need not share equally:
@@ -195,12 +197,17 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
             boxes = sum(train_s[order[q]].source < len(BOX_SLOTS) for q in positions)
             named = (sum(any(landmarks(train_s[order[q]])) for q in positions)
                      if cfg.landmark_attention else 0)  # J_lm's samples, likewise
+            framed = sum(len(train_s[order[q]].scene["objects"]) for q in positions
+                         if train_s[order[q]].instruction.get("frame"))  # J_rel's candidates
             share = len(mine) / len(positions)
-            losses = criterion(forward(net, batch, keep), small["owner"], None, small["source"],
+            losses = criterion(forward(net, batch, keep, keys), small["owner"], None,
+                               small["source"],
                                pairs=pairs, neg_has=batch.get("neg_has"),
                                box_count=boxes * share,
                                landmarks=(batch["owner"], batch["landmark"]),
-                               landmark_count=named * share)
+                               landmark_count=named * share,
+                               relations=(batch["holds"], batch["holds_known"]),
+                               relation_count=framed * share)
             opt.zero_grad()
             # Scaled so that DDP's average over processes is the global batch's mean gradient.
             (losses["total"] * (len(mine) * world / len(positions))).backward()

@@ -81,7 +81,8 @@ def test_losses_and_same_image_negatives(sets):
     assert crit_mtcm.weights["l"] == crit_mtcm.weights["t"] == crit_mtcm.weights["c"] == 0
     assert build(ModelConfig(variant="lab+tab"))[1].weights == {"c": 0.0, "t": 1.0, "l": 1.0,
                                                                 "p": 1.0, "src": 0.1,
-                                                                "lsrc": 1.0, "lm": 0.0}
+                                                                "lsrc": 1.0, "lm": 0.0,
+                                                                "rel": 0.0}
 
 
 def test_mined_sub_batch_gives_the_full_batch_loss(sets):
@@ -93,7 +94,7 @@ def test_mined_sub_batch_gives_the_full_batch_loss(sets):
     model, crit = build(ModelConfig())
     model.eval()
     seeds = list(range(8))
-    keep, small, pairs = mine_negatives(model, crit, b, seeds)
+    keep, small, pairs, keys = mine_negatives(model, crit, b, seeds)
     pos, j, k, has = pairs
     assert len(small["owner"]) <= 3 * 8 < len(b["owner"])
     assert torch.equal(small["owner"][pos], torch.arange(8))  # one target per sample, in order

@@ -1,0 +1,84 @@
+"""Landmark relations grounded in the model's own object embeddings (not in the paper).
+
+Where the errors are: with `full` at 82.6 % on ds1000's test split (best run, README), 79 of
+its 210 errors were instructions with a landmark ("the tube close to the blue tube"), and
+most of those chose an object of the right category but the wrong one of its kind, often the
+landmark itself.  Scoring one candidate at a time cannot settle them.  The first relation head
+(``network.RelationHead``) had to learn both what the landmark is and what "left of" means
+from the ranking loss alone, and did neither (README).  This one is told both, by the frame
+the generator wrote for each templated instruction:
+
+- the landmark query lives in the joint space and its keys are the candidates' visual
+  embeddings v, detached: v is what the ranking terms train to match descriptions, so finding
+  "the blue tube" is the task the model already does well; J_lm supervises the query;
+- the relation is a per-candidate logit from the landmark's attended geometry relative to the
+  candidate and the instruction, supervised by J_rel with the scene graph's own predicate
+  (``data.relation_holds``: exactly what the generator meant by "left of", "near", ...);
+- it adds ``alpha * sigmoid(logit)`` to the score, alpha learned: candidates that fail the
+  relation lose up to alpha.  A frame without a relation teaches "every candidate holds", so
+  the bonus is the same for all and ranks nothing.
+"""
+from __future__ import annotations
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+
+def padded(owner: torch.Tensor):
+    """Slot of every candidate in a (B, N) layout: candidates of a sample are contiguous and in
+    order (``data.collate``), so its index within the sample is its offset from the first."""
+    B = int(owner.max()) + 1
+    counts = torch.bincount(owner, minlength=B)  # (B,)
+    start = torch.cumsum(counts, 0) - counts
+    return B, int(counts.max()), torch.arange(len(owner)) - start[owner]  # within-sample index
+
+
+def geometry(box: torch.Tensor) -> torch.Tensor:
+    """box (B, N, 4) = cx, cy, w, h (image fractions) -> (B, N, N, 7): j relative to i."""
+    c, area = box[..., :2], (box[..., 2] * box[..., 3]).clamp_min(1e-6)
+    d = c[:, None, :, :] - c[:, :, None, :]  # (B, N, N, 2): centre of j minus centre of i
+    dist = d.norm(dim=-1, keepdim=True)
+    dlog = (area.log()[:, None, :] - area.log()[:, :, None]).unsqueeze(-1)
+    return torch.cat([d, dist, dlog, (d > 0).to(d.dtype), (dlog > 0).to(d.dtype)], dim=-1)
+
+
+GEOM = 7
+
+
+class LandmarkRelation(nn.Module):
+    def __init__(self, lang_dim: int, embed_dim: int, hidden: int = 64):
+        super().__init__()
+        self.query = nn.Sequential(nn.Linear(lang_dim, hidden * 4), nn.ReLU(),
+                                   nn.Linear(hidden * 4, embed_dim))
+        # Cosines lie in [-1, 1]; a softmax over them needs a sharper scale to pick one object.
+        self.log_scale = nn.Parameter(torch.tensor(2.3))  # e^2.3 = 10
+        self.relation = nn.Sequential(nn.Linear(GEOM + lang_dim, hidden), nn.ReLU(),
+                                      nn.Linear(hidden, hidden), nn.ReLU(),
+                                      nn.Linear(hidden, 1))
+        self.alpha = nn.Parameter(torch.tensor(-0.43))  # softplus(-0.43) = 0.5
+
+    def forward(self, keys, box, owner, words):
+        """keys (M, E): v of every candidate, detached; box (M, 4); owner (M,); words (B, Dl):
+        the instruction (o_l, detached).  Returns per candidate: the relation logit (M,) and
+        the log-probability the landmark query gives it among its image's candidates (M,)."""
+        B, N, pos = padded(owner)
+        E = keys.shape[1]
+        q = F.normalize(self.query(words), dim=1)  # (B, E): the landmark's description
+        kp = keys.new_zeros(B, N, E)
+        kp[owner, pos] = keys
+        bp = box.new_zeros(B, N, 4)
+        bp[owner, pos] = box
+        valid = torch.zeros(B, N, dtype=torch.bool)
+        valid[owner, pos] = True
+        sim = torch.einsum("bne,be->bn", kp, q) * self.log_scale.exp()  # (B, N)
+        look = torch.log_softmax(sim.masked_fill(~valid, -1e9), dim=1)  # (B, N), self included
+        other = valid[:, None, :] & ~torch.eye(N, dtype=torch.bool)[None]  # (B, N_i, N_j)
+        w = torch.softmax(sim[:, None, :].expand(B, N, N).masked_fill(~other, -1e9), dim=-1)
+        w = w * other  # (B, N_i, N_j); a lone candidate attends to nothing
+        g = torch.einsum("bij,bijg->big", w, geometry(bp))  # (B, N, G)
+        logit = self.relation(torch.cat([g[owner, pos], words[owner]], dim=1)).squeeze(1)  # (M,)
+        return logit, look[owner, pos]
+
+    def bonus(self, logit: torch.Tensor) -> torch.Tensor:
+        return F.softplus(self.alpha) * torch.sigmoid(logit)  # (M,) in (0, alpha)
