@@ -1,12 +1,15 @@
 """Where a trained relation head's landmark query looks: for each test instruction whose frame
 names a landmark present in the scene, is the candidate the query weighs most (the target aside)
 one of the named landmarks (``data.landmarks``)?  Beside it, the same for a uniform guess among
-the other candidates, and the top-1 of those instructions, for each checkpoint given.
+the other candidates, and the top-1 of those instructions, for each checkpoint given.  For the
+landmark relation (``--landmark-relation``) also: how often its logit's sign agrees with the
+scene graph's predicate on a candidate (``data.relation_holds``), and how often the target's
+logit is the highest among the candidates of its category ("among its kind").
 
     python benchmarks/probe_landmarks.py DATASET CHECKPOINT [CHECKPOINT ...]
 
-A checkpoint without the relation head (``--relation-head``) has no landmark query; it is named
-and skipped.
+A checkpoint without a relation head (``--relation-head`` or ``--landmark-relation``) has no
+landmark query; it is named and skipped.
 """
 from __future__ import annotations
 
@@ -14,13 +17,13 @@ import argparse
 
 import torch
 
-from model.data import collate, landmarks
+from model.data import collate, landmarks, relation_holds
 from model.train import encoder_kw, forward, load_checkpoint, load_sets
 
 
 @torch.no_grad()
 def probe(model, samples, sets) -> dict[str, float]:
-    found, chance, right = [], [], []
+    found, chance, right, agree, first, guess = [], [], [], [], [], []
     for i in range(0, len(samples), 64):
         chunk = samples[i:i + 64]
         b = collate(chunk, sets)
@@ -33,8 +36,16 @@ def probe(model, samples, sets) -> dict[str, float]:
             found.append(marked[int(look.argmax())])
             chance.append(sum(marked) / (len(marked) - 1))
             right.append(int(out["score"][idx].argmax()) == s.target)
-    mean = lambda xs: sum(xs) / len(xs)  # noqa: E731
-    return {"n": len(found), "found": mean(found), "chance": mean(chance), "top1": mean(right)}
+            if "relation_logit" in out:
+                logit, holds = out["relation_logit"][idx], relation_holds(s)
+                agree += [bool(v > 0) == h for v, h in zip(logit.tolist(), holds)]
+                kind = s.scene["objects"][s.target]["category"]
+                like = [n for n, o in enumerate(s.scene["objects"]) if o["category"] == kind]
+                first.append(max(like, key=lambda n: float(logit[n])) == s.target)
+                guess.append(1 / len(like))
+    mean = lambda xs: sum(xs) / len(xs) if xs else float("nan")  # noqa: E731
+    return {"n": len(found), "found": mean(found), "chance": mean(chance), "top1": mean(right),
+            "agree": mean(agree), "first": mean(first), "guess": mean(guess)}
 
 
 def main() -> int:
@@ -43,17 +54,18 @@ def main() -> int:
     ap.add_argument("checkpoints", nargs="+")
     ap.add_argument("--split", default="test")
     args = ap.parse_args()
-    print(f"{'checkpoint':<50} {'n':>5} {'query on a landmark':>20} {'chance':>7} {'top-1':>6}")
+    print(f"{'checkpoint':<50} {'n':>5} {'query on a landmark':>20} {'chance':>7} {'top-1':>6} "
+          f"{'relation agrees':>16} {'target first among its kind':>28} {'chance':>7}")
     for path in args.checkpoints:
         model, cfg, tcfg, _ = load_checkpoint(path)
-        if not cfg.relation_head:
+        if not (cfg.relation_head or cfg.landmark_relation):
             print(f"{path:<50} no relation head: skipped")
             continue
         sets = load_sets([args.dataset], tcfg.delta_c, False, **encoder_kw(tcfg))
         samples = [s for s in sets[0].samples(args.split) if any(landmarks(s))]
         r = probe(model, samples, sets)
-        print(f"{path:<50} {r['n']:>5} {r['found']:>20.3f} {r['chance']:>7.3f} {r['top1']:>6.3f}",
-              flush=True)
+        print(f"{path:<50} {r['n']:>5} {r['found']:>20.3f} {r['chance']:>7.3f} {r['top1']:>6.3f} "
+              f"{r['agree']:>16.3f} {r['first']:>28.3f} {r['guess']:>7.3f}", flush=True)
     return 0
 
 

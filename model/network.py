@@ -173,7 +173,7 @@ class MTCMAB(nn.Module):
         lang_dim = self.lab.dim if cfg.relation_language == "o_l" else cfg.embed_dim
         self.relation = (RelationHead(cfg.target_dim, cfg.relation_dim, lang_dim)
                          if cfg.relation_head else None)
-        self.landmark_relation = (LandmarkRelation(self.lab.dim, cfg.embed_dim)
+        self.landmark_relation = (LandmarkRelation(cfg.text_dim, cfg.embed_dim)
                                   if cfg.landmark_relation else None)
 
     def language(self, tokens, lengths):
@@ -220,7 +220,7 @@ class MTCMAB(nn.Module):
                 raise ValueError("the landmark relation needs keys: v of every candidate")
             keys = v.detach() if keys is None else keys
             logit, out["landmark_logp"] = self.landmark_relation(keys, box_all, owner_all,
-                                                                 o_l.detach())  # (M,), (M,)
+                                                                 tokens, lengths)  # (M,), (M,)
             out["relation_logit"] = logit
             bonus = bonus + self.landmark_relation.bonus(logit if keep is None else logit[keep])
         score = (v * lang[owner]).sum(dim=1) + bonus  # (M,) cosine similarity (+ relations)

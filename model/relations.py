@@ -12,10 +12,10 @@ the generator wrote for each templated instruction:
   embeddings v, detached: v is what the ranking terms train to match descriptions, so finding
   "the blue tube" is the task the model already does well; J_lm supervises the query;
 - the relation is a per-candidate logit from the landmark's attended geometry relative to the
-  candidate and the instruction, supervised by J_rel with the scene graph's own predicate
+  candidate and the instruction's relation phrase, supervised by J_rel with the scene graph's own predicate
   (``data.relation_holds``: exactly what the generator meant by "left of", "near", ...);
-- it adds ``alpha * sigmoid(logit)`` to the score, alpha learned: candidates that fail the
-  relation lose up to alpha.  A frame without a relation teaches "every candidate holds", so
+- it adds ``alpha * sigmoid(logit)`` to the score, alpha learned and the logit detached (only
+  J_rel says what the relation is): candidates that fail the relation lose up to alpha.  A frame without a relation teaches "every candidate holds", so
   the bonus is the same for all and ranks nothing.
 """
 from __future__ import annotations
@@ -47,24 +47,45 @@ GEOM = 7
 
 
 class LandmarkRelation(nn.Module):
-    def __init__(self, lang_dim: int, embed_dim: int, hidden: int = 64):
+    """Reads the instruction with its own small Bi-LSTM over the token embeddings, pooled by
+    two learned attentions: one for the landmark's description, one for the relation word.
+    Not LAB's o_l: detached (J_lm through LAB cost `full` 5.9 points, README), o_l did not
+    carry the relation (measured, ds1000, full, 5 epochs: J_rel stayed at 0.35, and the
+    logit was positive on 39 % of the candidates of relation frames, where 13 % hold)."""
+
+    def __init__(self, text_dim: int, embed_dim: int, hidden: int = 64):
         super().__init__()
-        self.query = nn.Sequential(nn.Linear(lang_dim, hidden * 4), nn.ReLU(),
+        self.reader = nn.LSTM(text_dim, hidden, batch_first=True, bidirectional=True)
+        self.pool = nn.Linear(2 * hidden, 2)  # per token: weight for the landmark, the relation
+        self.query = nn.Sequential(nn.Linear(2 * hidden, hidden * 4), nn.ReLU(),
                                    nn.Linear(hidden * 4, embed_dim))
         # Cosines lie in [-1, 1]; a softmax over them needs a sharper scale to pick one object.
         self.log_scale = nn.Parameter(torch.tensor(2.3))  # e^2.3 = 10
-        self.relation = nn.Sequential(nn.Linear(GEOM + lang_dim, hidden), nn.ReLU(),
+        self.relation = nn.Sequential(nn.Linear(GEOM + 2 * hidden, hidden), nn.ReLU(),
                                       nn.Linear(hidden, hidden), nn.ReLU(),
                                       nn.Linear(hidden, 1))
         self.alpha = nn.Parameter(torch.tensor(-0.43))  # softplus(-0.43) = 0.5
 
-    def forward(self, keys, box, owner, words):
-        """keys (M, E): v of every candidate, detached; box (M, 4); owner (M,); words (B, Dl):
-        the instruction (o_l, detached).  Returns per candidate: the relation logit (M,) and
-        the log-probability the landmark query gives it among its image's candidates (M,)."""
+    def read(self, tokens, lengths):
+        """tokens (B, T, Dl) -> the landmark's and the relation's phrase, (B, 2H) each."""
+        packed = nn.utils.rnn.pack_padded_sequence(tokens, lengths.cpu(), batch_first=True,
+                                                   enforce_sorted=False)
+        h, _ = nn.utils.rnn.pad_packed_sequence(self.reader(packed)[0], batch_first=True,
+                                                total_length=tokens.shape[1])  # (B, T, 2H)
+        pad = torch.arange(tokens.shape[1])[None, :] >= lengths[:, None]  # (B, T)
+        att = torch.softmax(self.pool(h).masked_fill(pad[..., None], -1e9), dim=1)  # (B, T, 2)
+        phrases = torch.einsum("bth,btk->bkh", h, att)  # (B, 2, 2H)
+        return phrases[:, 0], phrases[:, 1]
+
+    def forward(self, keys, box, owner, tokens, lengths):
+        """keys (M, E): v of every candidate, detached; box (M, 4); owner (M,); tokens
+        (B, T, Dl), lengths (B,): the instruction.  Returns per candidate: the relation logit
+        (M,) and the log-probability the landmark query gives it among its image's candidates
+        (M,)."""
         B, N, pos = padded(owner)
         E = keys.shape[1]
-        q = F.normalize(self.query(words), dim=1)  # (B, E): the landmark's description
+        landmark, relation = self.read(tokens, lengths)  # (B, 2H) each
+        q = F.normalize(self.query(landmark), dim=1)  # (B, E): the landmark's description
         kp = keys.new_zeros(B, N, E)
         kp[owner, pos] = keys
         bp = box.new_zeros(B, N, 4)
@@ -77,8 +98,13 @@ class LandmarkRelation(nn.Module):
         w = torch.softmax(sim[:, None, :].expand(B, N, N).masked_fill(~other, -1e9), dim=-1)
         w = w * other  # (B, N_i, N_j); a lone candidate attends to nothing
         g = torch.einsum("bij,bijg->big", w, geometry(bp))  # (B, N, G)
-        logit = self.relation(torch.cat([g[owner, pos], words[owner]], dim=1)).squeeze(1)  # (M,)
-        return logit, look[owner, pos]
+        logit = self.relation(torch.cat([g[owner, pos], relation[owner]], dim=1)).squeeze(1)
+        return logit, look[owner, pos]  # (M,), (M,)
 
     def bonus(self, logit: torch.Tensor) -> torch.Tensor:
-        return F.softplus(self.alpha) * torch.sigmoid(logit)  # (M,) in (0, alpha)
+        """(M,) in (0, alpha).  The logit is detached: the ranking terms may only weigh the
+        relation's answer (alpha), not change it.  With its gradient they used it as one more
+        free score, against J_rel: on ds1000 (full, 5 epochs) J_rel stayed at 0.35, worse than
+        a guess from the frame alone, and its sign agreed with the predicate on 48 % of the
+        candidates of the landmark test instructions (benchmarks/probe_landmarks.py)."""
+        return F.softplus(self.alpha) * torch.sigmoid(logit.detach())

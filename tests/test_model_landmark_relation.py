@@ -69,10 +69,16 @@ def test_every_templated_target_holds_its_relation(sets):
 
 
 def test_shapes_and_the_look_is_a_distribution_over_each_image():
-    head = LandmarkRelation(lang_dim=12, embed_dim=8)
+    head = LandmarkRelation(text_dim=12, embed_dim=8)
     owner = torch.tensor([0, 0, 0, 1, 2, 2])  # sample 1 has a lone candidate
     keys = F.normalize(torch.randn(6, 8), dim=1)
-    logit, look = head(keys, torch.rand(6, 4), owner, torch.randn(3, 12))
+    tokens, lengths = torch.randn(3, 5, 12), torch.tensor([5, 2, 3])
+    landmark, relation = head.read(tokens, lengths)
+    assert landmark.shape == relation.shape == (3, 2 * 64)
+    tail = tokens.clone()
+    tail[1, 2:] = 7.0  # past its length: no effect
+    assert torch.allclose(head.read(tail, lengths)[0], landmark, atol=1e-6)
+    logit, look = head(keys, torch.rand(6, 4), owner, tokens, lengths)
     assert logit.shape == look.shape == (6,)
     mass = torch.zeros(3).index_add_(0, owner, look.exp())
     assert torch.allclose(mass, torch.ones(3), atol=1e-6)
@@ -87,7 +93,7 @@ def test_j_rel_and_j_lm_teach_a_relation_no_single_candidate_shows():
     right on held-out images (a constant guess gets about half)."""
     g = torch.Generator().manual_seed(0)
     kinds, n, B = 4, 6, 64
-    head = LandmarkRelation(lang_dim=kinds + 2, embed_dim=kinds, hidden=32)
+    head = LandmarkRelation(text_dim=kinds + 2, embed_dim=kinds, hidden=32)
     _, loss = build(ModelConfig(landmark_relation=1.0, landmark_attention=1.0))
     opt = torch.optim.Adam(head.parameters(), 3e-3)
     owner = torch.arange(B).repeat_interleave(n)
@@ -102,15 +108,16 @@ def test_j_rel_and_j_lm_teach_a_relation_no_single_candidate_shows():
         box = torch.cat([torch.rand(B, n, 2, generator=g), torch.full((B, n, 2), 0.1)], 2)
         lx = (box[..., 0] * mark).sum(1, keepdim=True)  # (B, 1) the landmark's x
         holds = torch.where(right[:, None] == 1, box[..., 0] > lx, box[..., 0] < lx) & ~mark
-        words = torch.cat([F.one_hot(torch.zeros(B, dtype=torch.long), kinds).float(),
-                           F.one_hot(right, 2).float()], 1)  # (B, kinds + 2)
+        words = torch.zeros(B, 2, kinds + 2)  # two tokens: the landmark's kind, the relation
+        words[:, 0, 0] = 1.0
+        words[torch.arange(B), 1, kinds + right] = 1.0
         keys = F.one_hot(kind, kinds).float().reshape(B * n, kinds)
         return keys, box.reshape(B * n, 4), words, holds.reshape(-1), mark.reshape(-1)
 
-    known = torch.ones(B * n, dtype=torch.bool)
+    known, two = torch.ones(B * n, dtype=torch.bool), torch.full((B,), 2)
     for _ in range(400):
         keys, box, words, holds, mark = task()
-        logit, look = head(keys, box, owner, words)
+        logit, look = head(keys, box, owner, words, two)
         out = {"score": torch.zeros(B * n), "relation_logit": logit, "landmark_logp": look}
         value = loss.loss_rel(out, (holds, known)) + loss.loss_lm(out, (owner, mark))
         opt.zero_grad()
@@ -118,7 +125,7 @@ def test_j_rel_and_j_lm_teach_a_relation_no_single_candidate_shows():
         opt.step()
     keys, box, words, holds, mark = task()
     with torch.no_grad():
-        logit, look = head(keys, box, owner, words)
+        logit, look = head(keys, box, owner, words, two)
     right = ((logit > 0) == holds)[~mark].float().mean()
     assert float(right) > 0.9, float(right)
     assert float(look.exp()[mark].mean()) > 0.8  # and the query found the landmark
