@@ -109,46 +109,62 @@ def test_shapes_and_the_look_is_a_distribution_over_each_image():
     assert bool((bonus > 0).all() and (bonus < F.softplus(head.alpha)).all())
 
 
-def test_j_rel_and_j_lm_teach_a_relation_no_single_candidate_shows():
-    """Objects of 4 kinds at random places; the instruction names a landmark kind (one object
-    of it per image) and left or right.  Which candidates hold depends on where the landmark
-    is, so no per-candidate feature tells; trained on J_rel + J_lm the relation logit gets it
-    right on held-out images (a constant guess gets about half)."""
-    g = torch.Generator().manual_seed(0)
-    kinds, n, B = 4, 6, 64
-    head = LandmarkRelation(text_dim=kinds + 2, embed_dim=kinds, relation_dim=4, hidden=32)
+KINDS, N, B = 4, 6, 64  # the toy tasks: objects of 4 kinds, 6 to an image, 64 images
+
+
+def toy_words(named, right):
+    """Two tokens: the named kind, then left (0) or right (1)."""
+    words = torch.zeros(B, 2, KINDS + 2)
+    words[torch.arange(B), 0, named] = 1.0
+    words[torch.arange(B), 1, KINDS + right] = 1.0
+    return words
+
+
+def trained_on(task, query: int, steps: int = 400):
+    """A small head trained on J_rel and one query's term (0: landmark, J_lm; 1: kind, J_kind)
+    over fresh toy images from ``task``; returns it with a held-out batch and its outputs."""
+    head = LandmarkRelation(text_dim=KINDS + 2, embed_dim=KINDS, relation_dim=4, hidden=32)
     _, loss = build(ModelConfig(landmark_relation=1.0, landmark_attention=1.0))
     opt = torch.optim.Adam(head.parameters(), 3e-3)
-    owner = torch.arange(B).repeat_interleave(n)
-
-    def task():
-        kind = torch.randint(1, kinds, (B, n), generator=g)
-        kind[:, 1] = 0  # object 1 is the landmark, the only one of its kind
-        perm = torch.argsort(torch.rand(B, n, generator=g), dim=1)
-        kind = torch.gather(kind, 1, perm)
-        mark = kind == 0
-        right = torch.randint(0, 2, (B,), generator=g)
-        box = torch.cat([torch.rand(B, n, 2, generator=g), torch.full((B, n, 2), 0.1)], 2)
-        lx = (box[..., 0] * mark).sum(1, keepdim=True)  # (B, 1) the landmark's x
-        holds = torch.where(right[:, None] == 1, box[..., 0] > lx, box[..., 0] < lx) & ~mark
-        words = torch.zeros(B, 2, kinds + 2)  # two tokens: the landmark's kind, the relation
-        words[:, 0, 0] = 1.0
-        words[torch.arange(B), 1, kinds + right] = 1.0
-        keys = F.one_hot(kind, kinds).float().reshape(B * n, kinds)
-        return keys, box.reshape(B * n, 4), words, holds.reshape(-1), mark.reshape(-1)
-
-    known, two = torch.ones(B * n, dtype=torch.bool), torch.full((B,), 2)
-    for _ in range(400):
-        keys, box, words, holds, mark = task()
+    owner = torch.arange(B).repeat_interleave(N)
+    known, two = torch.ones(B * N, dtype=torch.bool), torch.full((B,), 2)
+    query_term = (loss.loss_lm, loss.loss_kind)[query]
+    for _ in range(steps):
+        keys, box, words, fits, marked = task()
         logit, look = head(keys, box, owner, words, two)
-        out = {"score": torch.zeros(B * n), "relation_logit": logit, "landmark_logp": look[:, 0]}
-        value = loss.loss_rel(out, (holds, known)) + loss.loss_lm(out, (owner, mark))
+        out = {"score": torch.zeros(B * N), "relation_logit": logit,
+               ("landmark_logp", "kind_logp")[query]: look[:, query]}
+        value = loss.loss_rel(out, (fits, known)) + query_term(out, (owner, marked))
         opt.zero_grad()
         value.backward()
         opt.step()
-    keys, box, words, holds, mark = task()
+    batch = task()
     with torch.no_grad():
-        logit, look = head(keys, box, owner, words, two)
+        logit, look = head(batch[0], batch[1], owner, batch[2], two)
+    return batch, logit, look, owner
+
+
+def test_j_rel_and_j_lm_teach_a_relation_no_single_candidate_shows():
+    """The instruction names a landmark kind (one object of it per image) and left or right.
+    Which candidates hold depends on where the landmark is, so no per-candidate feature tells;
+    trained on J_rel + J_lm the relation logit gets it right on held-out images (a constant
+    guess gets about half)."""
+    g = torch.Generator().manual_seed(0)
+
+    def task():
+        kind = torch.randint(1, KINDS, (B, N), generator=g)
+        kind[:, 1] = 0  # the landmark, the only one of its kind, shuffled into place
+        kind = torch.gather(kind, 1, torch.argsort(torch.rand(B, N, generator=g), dim=1))
+        mark = kind == 0
+        right = torch.randint(0, 2, (B,), generator=g)
+        box = torch.cat([torch.rand(B, N, 2, generator=g), torch.full((B, N, 2), 0.1)], 2)
+        lx = (box[..., 0] * mark).sum(1, keepdim=True)  # (B, 1) the landmark's x
+        holds = torch.where(right[:, None] == 1, box[..., 0] > lx, box[..., 0] < lx) & ~mark
+        keys = F.one_hot(kind, KINDS).float().reshape(B * N, KINDS)
+        return (keys, box.reshape(B * N, 4), toy_words(torch.zeros(B, dtype=torch.long), right),
+                holds.reshape(-1), mark.reshape(-1))
+
+    (_, _, _, holds, mark), logit, look, _ = trained_on(task, query=0)
     right = ((logit > 0) == holds)[~mark].float().mean()
     assert float(right) > 0.9, float(right)
     assert float(look[:, 0].exp()[mark].mean()) > 0.8  # and the query found the landmark
@@ -160,43 +176,23 @@ def test_j_rel_and_j_kind_teach_the_leftmost_of_a_kind():
     candidate would be the leftmost of the named kind (itself included), and the kind query
     finds the kind's members."""
     g = torch.Generator().manual_seed(1)
-    kinds, n, B = 4, 6, 64
-    head = LandmarkRelation(text_dim=kinds + 2, embed_dim=kinds, relation_dim=4, hidden=32)
-    _, loss = build(ModelConfig(landmark_relation=1.0, landmark_attention=1.0))
-    opt = torch.optim.Adam(head.parameters(), 3e-3)
-    owner = torch.arange(B).repeat_interleave(n)
 
     def task():
-        kind = torch.randint(0, kinds, (B, n), generator=g)
+        kind = torch.randint(0, KINDS, (B, N), generator=g)
         named = kind[:, 0]  # a kind present in the image
         member = kind == named[:, None]
         right = torch.randint(0, 2, (B,), generator=g)
-        x = torch.rand(B, n, generator=g)
-        box = torch.stack([x, torch.rand(B, n, generator=g), *[torch.full((B, n), 0.1)] * 2], 2)
-        sign = torch.where(right == 1, -1.0, 1.0)[:, None]  # rightmost: the leftmost of -x
-        key = x * sign  # (B, n)
-        others = torch.where(member, key, torch.inf)  # members' keys
+        x = torch.rand(B, N, generator=g)
+        box = torch.stack([x, torch.rand(B, N, generator=g), *[torch.full((B, N), 0.1)] * 2], 2)
+        key = x * torch.where(right == 1, -1.0, 1.0)[:, None]  # rightmost: the leftmost of -x
+        others = torch.where(member, key, torch.inf)  # (B, N) members' keys
         best_other = torch.stack([torch.cat([others[:, :i], others[:, i + 1:]], 1).min(1).values
-                                  for i in range(n)], 1)  # (B, n) the best member but i
-        fits = key < best_other
-        words = torch.zeros(B, 2, kinds + 2)
-        words[torch.arange(B), 0, named] = 1.0
-        words[torch.arange(B), 1, kinds + right] = 1.0
-        keys = F.one_hot(kind, kinds).float().reshape(B * n, kinds)
-        return keys, box.reshape(B * n, 4), words, fits.reshape(-1), member.reshape(-1)
+                                  for i in range(N)], 1)  # (B, N) the best member but i
+        keys = F.one_hot(kind, KINDS).float().reshape(B * N, KINDS)
+        return (keys, box.reshape(B * N, 4), toy_words(named, right),
+                (key < best_other).reshape(-1), member.reshape(-1))
 
-    known, two = torch.ones(B * n, dtype=torch.bool), torch.full((B,), 2)
-    for _ in range(400):
-        keys, box, words, fits, member = task()
-        logit, look = head(keys, box, owner, words, two)
-        out = {"score": torch.zeros(B * n), "relation_logit": logit, "kind_logp": look[:, 1]}
-        value = loss.loss_rel(out, (fits, known)) + loss.loss_kind(out, (owner, member))
-        opt.zero_grad()
-        value.backward()
-        opt.step()
-    keys, box, words, fits, member = task()
-    with torch.no_grad():
-        logit, look = head(keys, box, owner, words, two)
+    (_, _, _, fits, member), logit, look, owner = trained_on(task, query=1)
     right = ((logit > 0) == fits).float().mean()
     assert float(right) > 0.9, float(right)
     mass = torch.zeros(B).index_add_(0, owner, look[:, 1].exp() * member)
