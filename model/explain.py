@@ -1,5 +1,6 @@
 """Pictures of what the model looked at: the nCAB attention over each candidate's context, the
-chosen (magenta) and true (green) boxes, and a saliency over the instruction's sub-word tokens.
+chosen (magenta) and true (green) boxes, the candidate a relation head's landmark query weighs
+most (orange, where the model has one), and a saliency over the instruction's sub-word tokens.
 
 Token saliency: LAB's own attention acts on the Bi-LSTM's hidden state, not on tokens, so the
 per-token picture is gradient x input of the chosen candidate's score with respect to each
@@ -50,12 +51,16 @@ def explain(checkpoint, root, out: str | Path, split: str | None = "test", n: in
         sal = sal / (sal.max() + 1e-12)
         words = tok.convert_ids_to_tokens(tok(s.instruction["text"], truncation=True,
                                               max_length=40)["input_ids"])
+        look = None
+        if "landmark_logp" in res:
+            p = res["landmark_logp"].detach().exp()
+            look = (int(torch.argmax(p)), float(p.max()))
         paths.append(_draw(Dataset(root), s, res["a_c"].detach().numpy(), top, tcfg.delta_c,
-                           words, sal, out))
+                           words, sal, out, look))
     return paths
 
 
-def _draw(ds, s, a_c, top, delta_c, words, sal, out: Path) -> Path:
+def _draw(ds, s, a_c, top, delta_c, words, sal, out: Path, look=None) -> Path:
     scene = s.scene
     with Image.open(ds.image_path(scene)) as im:
         img = im.convert("RGB")
@@ -81,7 +86,9 @@ def _draw(ds, s, a_c, top, delta_c, words, sal, out: Path) -> Path:
     canvas = Image.new("RGB", (pic.width, pic.height + 20 * lines + 30), "white")
     canvas.paste(pic, (0, 0))
     d = ImageDraw.Draw(canvas)
-    for idx, colour in ((s.target, (0, 200, 0)), (top, (255, 0, 220))):
+    marks = [(s.target, (0, 200, 0)), (top, (255, 0, 220))]
+    marks += [(look[0], (255, 150, 0))] if look else []
+    for idx, colour in marks:
         x, y, w, h = (v * k for v in scene["objects"][idx]["bbox"])
         d.rectangle([x, y, x + w - 1, y + h - 1], outline=colour, width=2)
     x, y = 4, pic.height + 6
@@ -95,7 +102,9 @@ def _draw(ds, s, a_c, top, delta_c, words, sal, out: Path) -> Path:
         x += width
     verdict = "correct" if top == s.target else "wrong"
     d.text((4, y + 24), f"{verdict}: chose {scene['objects'][top]['object_id']} (magenta), "
-           f"target {scene['objects'][s.target]['object_id']} (green)", fill=(0, 0, 0), font=font)
+           f"target {scene['objects'][s.target]['object_id']} (green)"
+           + (f", landmark query on {scene['objects'][look[0]]['object_id']} (orange, "
+              f"p = {look[1]:.2f})" if look else ""), fill=(0, 0, 0), font=font)
     path = out / f"{s.instruction['instruction_id']}.png"
     canvas.save(path)
     return path

@@ -86,7 +86,13 @@ class Predictor:
         top = int(order[0])
         slot = int(torch.argmax(out["source_logits"][top]))
         by_slot = {source_slot(scene, s["source_id"]): s["source_id"] for s in scene["sources"]}
-        return {"ranking": [{"index": int(i), "object_id": scene["objects"][i]["object_id"],
+        looks = {}  # a relation head's landmark query (and kind query) over the candidates
+        for name in ("landmark", "kind"):
+            if f"{name}_logp" in out:
+                looks[name] = out[f"{name}_logp"].exp().numpy()  # (M,), sums to 1
+        comparison = ({"comparison": torch.sigmoid(out["relation_logit"]).numpy()}  # (M,)
+                      if "relation_logit" in out else {})
+        return {**comparison, "ranking": [{"index": int(i), "object_id": scene["objects"][i]["object_id"],
                              "score": float(scores[i]), "bbox": scene["objects"][i]["bbox"]}
                             for i in order],
                 "target": scene["objects"][top]["object_id"],
@@ -95,7 +101,7 @@ class Predictor:
                               "context_box": context_box(scene["objects"][top]["bbox"],
                                                          self.tcfg.delta_c, scene["width"],
                                                          scene["height"]),
-                              "language": out["a_l"][0].numpy()}}
+                              "language": out["a_l"][0].numpy(), **looks}}
 
 
 def _int_box(b):

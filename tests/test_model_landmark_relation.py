@@ -239,6 +239,7 @@ def test_rel_split_over_processes_adds_up_to_the_whole_batch():
 
 def test_settings_reach_the_run_and_bad_ones_are_refused(tiny, tmp_path, capsys):
     from model.cli import main as mtcm
+    from model.explain import explain
     from model.train import load_checkpoint
     with pytest.raises(ValueError, match="choose one"):
         ModelConfig(relation_head=True, landmark_relation=1.0)
@@ -251,6 +252,22 @@ def test_settings_reach_the_run_and_bad_ones_are_refused(tiny, tmp_path, capsys)
     assert cfg.landmark_relation == 1.0 and model.landmark_relation is not None
     assert ck["history"][0]["loss_rel"] > 0 and ck["history"][0]["loss_lm"] > 0
     assert mtcm(["eval", str(tmp_path / "r" / "best.pt"), str(tiny), "--split", "val"]) == 0
+    from model.predictor import Predictor
+    from scenegen.dataset import Dataset
+    ds = Dataset(tiny)
+    scene = ds.scenes()[0]
+    out = Predictor.from_checkpoint(tmp_path / "r" / "best.pt").predict(
+        ds.image_path(scene), [o["bbox"] for o in scene["objects"]], "the cup left of the ball")
+    for name in ("landmark", "kind"):  # where the two queries look, one probability each
+        look = out["attention"][name]
+        assert look.shape == (len(scene["objects"]),) and abs(float(look.sum()) - 1) < 1e-5
+    assert out["comparison"].shape == look.shape and 0 <= out["comparison"].min() <= 1
+    pics = explain(tmp_path / "r" / "best.pt", tiny, tmp_path / "pics", split="val", n=2)
+    assert len(pics) == 2
+    import numpy as np
+    from PIL import Image
+    for pic in pics:  # the landmark query's box is drawn, in orange
+        assert (np.asarray(Image.open(pic).convert("RGB")) == (255, 150, 0)).all(-1).any()
     assert mtcm(["train", str(tiny), "--out", str(tmp_path / "b"), "--epochs", "1",
                  "--landmark-relation", "1", "--relation-head", "--quiet"]) == 2
     assert "choose one" in capsys.readouterr().err
