@@ -1,5 +1,6 @@
 """MTCM-AB on these CPUs: feature extraction, training throughput and epoch time on a 300-scene
-dataset (full against the mtcm baseline in the same run), and inference latency for one
+dataset (full against the mtcm baseline, and full with the landmark relation against full, in
+the same run), and inference latency for one
 instruction against a 40-candidate scene, cold (with feature extraction) and warm.
 
     python benchmarks/bench_model.py [--dataset DIR]   # default: makes 300 boxes scenes first
@@ -62,17 +63,20 @@ def main() -> int:
               f"{extract:.1f} s ({n_cand / extract:.0f} candidates/s incl. text)")
         n_train = len(fs.samples("train"))
         rows = []
-        for variant in ("mtcm", "full"):
+        relation = dict(landmark_relation=1.0, landmark_attention=1.0)  # full + relations
+        for name, cfg in (("mtcm", ModelConfig(variant="mtcm")), ("full", ModelConfig()),
+                          ("full+rel", ModelConfig(**relation))):
             t = time.perf_counter()
-            train([root], ModelConfig(variant=variant), TrainConfig(epochs=1), tmp / variant,
-                  progress=False, sets=[fs])
+            train([root], cfg, TrainConfig(epochs=1), tmp / name, progress=False, sets=[fs])
             secs = time.perf_counter() - t
-            rows.append((variant, secs, n_train / secs))
+            rows.append((name, secs, n_train / secs))
         print(f"\ntraining, one epoch of {n_train} samples (batch 32, cpu preset, 2 cores):")
-        print(f"  {'variant':<8}{'seconds':>9}{'samples/s':>11}")
+        print(f"  {'variant':<10}{'seconds':>9}{'samples/s':>11}")
         for v, secs, rate in rows:
-            print(f"  {v:<8}{secs:>9.1f}{rate:>11.1f}")
-        print(f"  full = {rows[1][2] / rows[0][2]:.2f} x the mtcm baseline's throughput")
+            print(f"  {v:<10}{secs:>9.1f}{rate:>11.1f}")
+        print(f"  full = {rows[1][2] / rows[0][2]:.2f} x the mtcm baseline's throughput; "
+              f"full+rel (--landmark-relation 1 --landmark-attention 1) = "
+              f"{rows[2][2] / rows[1][2]:.2f} x full's")
 
         scene = max(ds.scenes(), key=lambda s: len(s["objects"]))
         boxes = [o["bbox"] for o in scene["objects"]]
@@ -81,22 +85,26 @@ def main() -> int:
             x, y, w, h = boxes[int(rng.integers(len(boxes)))]
             boxes.append([max(0, x + int(rng.integers(-5, 6))), max(0, y + int(rng.integers(-5, 6))), w, h])
         boxes = boxes[:40]
-        pred = Predictor.from_checkpoint(tmp / "full" / "best.pt")
         texts = [i["text"] for i in ds.instructions()[:21]]
         image = ds.image_path(scene)
-        t = time.perf_counter()
-        pred.predict(image, boxes, texts[0])
-        cold = time.perf_counter() - t
-        warm = []
-        for text in texts[1:]:
+        medians = []
+        for name in ("full", "full+rel"):
+            pred = Predictor.from_checkpoint(tmp / name / "best.pt")
             t = time.perf_counter()
-            pred.predict(image, boxes, text)
-            warm.append(time.perf_counter() - t)
-        w50 = statistics.median(warm)
-        print(f"\ninference, 1 instruction x 40 candidates: cold {1000 * cold:.0f} ms (with feature "
-              f"extraction), warm median {1000 * w50:.1f} ms, warm max {1000 * max(warm):.1f} ms")
-        ok = w50 < 0.050
-        print(f"\ntarget: [{'ok' if ok else 'MISSED'}] warm 40-candidate prediction under 50 ms")
+            pred.predict(image, boxes, texts[0])
+            cold = time.perf_counter() - t
+            warm = []
+            for text in texts[1:]:
+                t = time.perf_counter()
+                pred.predict(image, boxes, text)
+                warm.append(time.perf_counter() - t)
+            medians.append(statistics.median(warm))
+            print(f"\ninference ({name}), 1 instruction x 40 candidates: cold {1000 * cold:.0f} ms "
+                  f"(with feature extraction), warm median {1000 * medians[-1]:.1f} ms, warm max "
+                  f"{1000 * max(warm):.1f} ms")
+        ok = max(medians) < 0.050
+        print(f"\ntarget: [{'ok' if ok else 'MISSED'}] warm 40-candidate prediction under 50 ms "
+              "(full and full+rel)")
         return 0 if ok else 1
     finally:
         shutil.rmtree(tmp)
