@@ -2,9 +2,8 @@
 names a landmark present in the scene, is the candidate the query weighs most (the target aside)
 one of the named landmarks (``data.landmarks``)?  Beside it, the same for a uniform guess among
 the other candidates, and the top-1 of those instructions, for each checkpoint given.  For the
-landmark relation (``--landmark-relation``) also: how often its comparison logit's sign agrees
-with the scene graph's predicates on a candidate (``data.fits_comparisons``), and how often the
-target's
+landmark relation (``--landmark-relation``) also: how often its logit's sign agrees with the
+scene graph's predicate on a candidate (``data.relation_holds``), and how often the target's
 logit is the highest among the candidates of its category ("among its kind").
 
     python benchmarks/probe_landmarks.py DATASET CHECKPOINT [CHECKPOINT ...]
@@ -18,7 +17,7 @@ import argparse
 
 import torch
 
-from model.data import collate, landmarks, fits_comparisons
+from model.data import collate, landmarks, relation_holds
 from model.train import encoder_kw, forward, load_checkpoint, load_sets
 
 
@@ -38,7 +37,7 @@ def probe(model, samples, sets) -> dict[str, float]:
             chance.append(sum(marked) / (len(marked) - 1))
             right.append(int(out["score"][idx].argmax()) == s.target)
             if "relation_logit" in out:
-                logit, holds = out["relation_logit"][idx], fits_comparisons(s)
+                logit, holds = out["relation_logit"][idx], relation_holds(s)
                 agree += [bool(v > 0) == h for v, h in zip(logit.tolist(), holds)]
                 kind = s.scene["objects"][s.target]["category"]
                 like = [n for n, o in enumerate(s.scene["objects"]) if o["category"] == kind]

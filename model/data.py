@@ -91,72 +91,36 @@ def landmarks(s: Sample) -> list[bool]:
             for i, o in enumerate(s.scene["objects"])]
 
 
-def kind_members(s: Sample) -> list[bool]:
-    """Per candidate: does it fit the frame's description before any comparison (category,
-    colour or the colour it is not, source and surface)?  That is the group "the leftmost" and
-    "the large one" compare within, and what the kind query is shown (J_kind); the target is
-    one.  All False without a frame."""
-    frame = s.instruction.get("frame") or {}
-    objs = s.scene["objects"]
-    if not frame:
-        return [False] * len(objs)
-    return [o["category"] == frame["category"] and frame.get("color", o["color"]) == o["color"]
-            and frame.get("not_color") != o["color"]
-            and frame.get("source", o["source_id"]) == o["source_id"]
-            and frame.get("surface", o.get("surface_id", "inside")) == o.get("surface_id",
-                                                                             "inside")
-            for o in objs]
-
-
-def fits_comparisons(s: Sample) -> list[bool] | None:
-    """Per candidate of s's scene: does it fit the parts of its instruction's frame that compare
-    it with other objects, by the scene graph's own predicates (what the generator meant)?
-    - relation: it stands in it to one of the frame's landmarks ("left of the red ball");
-    - position: it would hold it among the kind members of its source ("the leftmost cup in the
-      box"), itself included;
-    - size: it has the size ("the large cup"; thirds of its category's length range).
-    A frame with none of them: every candidate fits, so J_rel teaches the landmark relation to
-    rank nothing there.  None without a frame (people's, PFN-PIC's): J_rel says nothing."""
+def relation_holds(s: Sample) -> list[bool] | None:
+    """Per candidate of s's scene: does it stand in the relation its instruction's frame names
+    to one of the frame's landmarks, by the scene graph's own predicate (what the generator
+    meant by "left of")?  Every candidate holds for a frame without a relation, so J_rel
+    teaches the landmark relation to rank nothing there; None without a frame (people's,
+    PFN-PIC's): J_rel says nothing about it."""
     from scenegen.language.frames import Ref, resolve_ref
     from scenegen.language.graph import SceneGraph
     frame = s.instruction.get("frame")
     if not frame:
         return None
-    objs = s.scene["objects"]
-    ids = [o["object_id"] for o in objs]
-    fits = [True] * len(ids)
-    rel, position, size = frame.get("relation"), frame.get("position"), frame.get("size")
-    if not (rel or position or size):
-        return fits
+    ids = [o["object_id"] for o in s.scene["objects"]]
+    rel = frame.get("relation")
+    if not rel:
+        return [True] * len(ids)
     graph = SceneGraph(s.scene)
-    if rel:
-        marks = [resolve_ref(Ref(**m), graph) for m in frame.get("landmarks", ())]
-        if rel == "between":
-            holds = [any(graph.between(i, b, c) for b in marks[0] for c in marks[1])
-                     for i in ids]
-        else:
-            holds = [any(graph.relation(rel, i, m) for m in marks[0]) for i in ids]
-        fits = [f and h for f, h in zip(fits, holds)]
-    if position:
-        members = [i for i, m in zip(ids, kind_members(s)) if m]
-        place = lambda i: (graph.nodes[i].source_id, graph.nodes[i].surface_id)  # noqa: E731
-        fits = [f and i in graph.position_holders(
-            position, sorted({i, *(m for m in members if place(m) == place(i))}))
-            for f, i in zip(fits, ids)]
-    if size:
-        fits = [f and o["size"] == size for f, o in zip(fits, objs)]
-    return fits
+    marks = [resolve_ref(Ref(**m), graph) for m in frame.get("landmarks", ())]
+    if rel == "between":
+        return [any(graph.between(i, b, c) for b in marks[0] for c in marks[1]) for i in ids]
+    return [any(graph.relation(rel, i, m) for m in marks[0]) for i in ids]
 
 
 def collate(samples: list[Sample], sets: list[FeatureSet]) -> dict[str, torch.Tensor]:
     texts = [sets[s.dataset].feats["text"][s.instruction["instruction_id"]] for s in samples]
     tokens, lengths = _tokens(texts)
-    f_t, f_c, x_r, owner, slots, marks, kinds, holds, known = ([] for _ in range(9))
+    f_t, f_c, x_r, owner, slots, marks, holds, known = [], [], [], [], [], [], [], []
     for b, s in enumerate(samples):
         fs = sets[s.dataset].feats
         marks += landmarks(s)
-        kinds += kind_members(s)
-        h = fits_comparisons(s)
+        h = relation_holds(s)
         holds += h or [False] * len(s.scene["objects"])
         known += [h is not None] * len(s.scene["objects"])
         for o in s.scene["objects"]:
@@ -176,8 +140,7 @@ def collate(samples: list[Sample], sets: list[FeatureSet]) -> dict[str, torch.Te
             "source": torch.tensor([s.source for s in samples]),  # (B,)
             "slots": torch.tensor(slots),  # (M,) source slot of every candidate
             "landmark": torch.tensor(marks, dtype=torch.bool),  # (M,) named as a landmark
-            "kind": torch.tensor(kinds, dtype=torch.bool),  # (M,) of the described kind
-            "holds": torch.tensor(holds, dtype=torch.bool),  # (M,) fits its comparisons
+            "holds": torch.tensor(holds, dtype=torch.bool),  # (M,) fits the frame's relation
             "holds_known": torch.tensor(known, dtype=torch.bool)}  # (M,) its sample has a frame
 
 
@@ -185,7 +148,6 @@ def subset(batch: dict[str, torch.Tensor], keep: torch.Tensor) -> dict[str, torc
     """The batch restricted to the candidates ``keep`` (sorted indices); the per-sample entries
     (tokens, lengths, target, source) are unchanged, so ``target`` must not be used on it."""
     out = dict(batch)
-    for k in ("f_t", "f_c", "x_r", "owner", "slots", "landmark", "kind", "holds",
-              "holds_known"):
+    for k in ("f_t", "f_c", "x_r", "owner", "slots", "landmark", "holds", "holds_known"):
         out[k] = batch[k][keep]  # (M', ...)
     return out

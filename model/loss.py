@@ -137,36 +137,23 @@ class MTCMLoss(nn.Module):
         ``out["landmark_logp"]``.  ``landmark_count``: as ``box_count`` in ``loss_lsrc``, the
         global batch's samples that name a landmark (None: this batch's own).  0 without the
         head, or where no sample names a landmark."""
-        return self._named_mass(out, "landmark_logp", landmarks, landmark_count)
-
-    def loss_kind(self, out, kinds=None, kind_count=None):
-        """Not in the paper: as J_lm, for the landmark relation's kind query and the candidates
-        of the kind the frame describes (``data.kind_members``, the target among them), which
-        "the leftmost" and "the large one" compare within.  Weighted as J_lm."""
-        return self._named_mass(out, "kind_logp", kinds, kind_count)
-
-    @staticmethod
-    def _named_mass(out, key, named_at, count):
-        """-log of the mass ``out[key]`` (log-probabilities per candidate, each sample's summing
-        to 1) puts on the marked candidates, averaged over the samples with one; ``count``
-        rescales the mean to the global batch's samples (see ``loss_lsrc``)."""
         zero = out["score"].new_zeros(())
-        if key not in out or named_at is None or not named_at[1].any():
+        if "landmark_logp" not in out or landmarks is None or not landmarks[1].any():
             return zero
         from .relations import padded
-        owner, marked = named_at
+        owner, marked = landmarks
         B, N, pos = padded(owner)
         grid = torch.full((B, N), float("-inf"), dtype=zero.dtype)  # (B, N)
-        grid[owner, pos] = out[key].masked_fill(~marked, float("-inf"))
+        grid[owner, pos] = out["landmark_logp"].masked_fill(~marked, float("-inf"))
         named = torch.zeros(B, dtype=torch.bool).index_fill_(0, owner[marked], True)  # (B,)
-        share = 1.0 if count is None else float(named.sum()) / count
-        return -torch.logsumexp(grid[named], dim=1).mean() * share  # rows with a mark only
+        share = 1.0 if landmark_count is None else float(named.sum()) / landmark_count
+        return -torch.logsumexp(grid[named], dim=1).mean() * share  # rows with a landmark only
 
     def loss_rel(self, out, relations=None, relation_count=None):
-        """Not in the paper: binary cross-entropy of the landmark relation's comparison logit
-        (``relations.LandmarkRelation``) against the scene graph's predicates, on every
-        candidate of the samples with a frame (``data.fits_comparisons``: relation, position,
-        size; a frame with none of them: every candidate fits).  ``relations`` = (holds, known), both (M,) over every candidate of the
+        """Not in the paper: binary cross-entropy of the landmark relation's logit
+        (``relations.LandmarkRelation``) against the scene graph's predicate, on every candidate
+        of the samples with a frame (``data.relation_holds``; a frame without a relation: every
+        candidate holds).  ``relations`` = (holds, known), both (M,) over every candidate of the
         batch, as ``out["relation_logit"]``.  ``relation_count``: as ``box_count`` in
         ``loss_lsrc``, counted in candidates of the global batch with a frame (None: this
         batch's own).  0 without the head, or where no sample has a frame."""
@@ -181,13 +168,12 @@ class MTCMLoss(nn.Module):
 
     def forward(self, out, owner, target, source, seeds=None, pairs=None,
                 neg_has=None, box_count=None, landmarks=None,
-                landmark_count=None, relations=None, relation_count=None, kinds=None,
-                kind_count=None) -> dict[str, torch.Tensor]:
+                landmark_count=None, relations=None,
+                relation_count=None) -> dict[str, torch.Tensor]:
         """``pairs`` = (pos, j, k, has) already mined (``train.mine_negatives``); else mined here.
         ``neg_has`` (B,): which samples' ``out["l_neg"]`` is a real negative instruction.
         ``box_count``: see ``loss_lsrc``; ``landmarks``, ``landmark_count``: see ``loss_lm``;
-        ``relations``, ``relation_count``: see ``loss_rel``; ``kinds``, ``kind_count``: see
-        ``loss_kind``."""
+        ``relations``, ``relation_count``: see ``loss_rel``."""
         pos, j, k, has = pairs if pairs is not None else self.negatives(out["score"], owner,
                                                                         target, seeds)
         has = has.float()
@@ -199,10 +185,7 @@ class MTCMLoss(nn.Module):
                   "lsrc": self.loss_lsrc(out, source, box_count)}
         if self.weights.get("lm"):
             losses["lm"] = self.loss_lm(out, landmarks, landmark_count)
-            if "kind_logp" in out:
-                losses["kind"] = self.loss_kind(out, kinds, kind_count)
         if self.weights.get("rel"):
             losses["rel"] = self.loss_rel(out, relations, relation_count)
-        weight = dict(self.weights, kind=self.weights.get("lm", 0.0))  # the two queries' terms
-        losses["total"] = sum(weight[name] * value for name, value in losses.items())
+        losses["total"] = sum(self.weights[name] * value for name, value in losses.items())
         return losses

@@ -173,7 +173,7 @@ class MTCMAB(nn.Module):
         lang_dim = self.lab.dim if cfg.relation_language == "o_l" else cfg.embed_dim
         self.relation = (RelationHead(cfg.target_dim, cfg.relation_dim, lang_dim)
                          if cfg.relation_head else None)
-        self.landmark_relation = (LandmarkRelation(cfg.text_dim, cfg.embed_dim, cfg.relation_dim)
+        self.landmark_relation = (LandmarkRelation(cfg.text_dim, cfg.embed_dim)
                                   if cfg.landmark_relation else None)
 
     def language(self, tokens, lengths):
@@ -207,7 +207,7 @@ class MTCMAB(nn.Module):
             # target.  (The head before J_lm read l, with its gradient: relation_language "l".)
             words = o_l.detach() if self.relation_language == "o_l" else lang
             bonus, out["landmark_logp"] = self.relation(f_t, x_r, owner, words)  # (M,), (M,)
-        x_r_all, owner_all = x_r, owner
+        box_all, owner_all = x_r[:, :4], owner
         if keep is not None:
             f_t, f_c, x_r, owner = f_t[keep], f_c[keep], x_r[keep], owner[keep]
             bonus = bonus[keep] if self.relation is not None else bonus
@@ -219,8 +219,8 @@ class MTCMAB(nn.Module):
             if keys is None and keep is not None:
                 raise ValueError("the landmark relation needs keys: v of every candidate")
             keys = v.detach() if keys is None else keys
-            logit, look = self.landmark_relation(keys, x_r_all, owner_all, tokens, lengths)
-            out["landmark_logp"], out["kind_logp"] = look[:, 0], look[:, 1]  # (M,) each
+            logit, out["landmark_logp"] = self.landmark_relation(keys, box_all, owner_all,
+                                                                 tokens, lengths)  # (M,), (M,)
             out["relation_logit"] = logit
             bonus = bonus + self.landmark_relation.bonus(logit if keep is None else logit[keep])
         score = (v * lang[owner]).sum(dim=1) + bonus  # (M,) cosine similarity (+ relations)

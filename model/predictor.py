@@ -86,13 +86,13 @@ class Predictor:
         top = int(order[0])
         slot = int(torch.argmax(out["source_logits"][top]))
         by_slot = {source_slot(scene, s["source_id"]): s["source_id"] for s in scene["sources"]}
-        looks = {}  # a relation head's landmark query (and kind query) over the candidates
-        for name in ("landmark", "kind"):
-            if f"{name}_logp" in out:
-                looks[name] = out[f"{name}_logp"].exp().numpy()  # (M,), sums to 1
-        comparison = ({"comparison": torch.sigmoid(out["relation_logit"]).numpy()}  # (M,)
-                      if "relation_logit" in out else {})
-        return {**comparison, "ranking": [{"index": int(i), "object_id": scene["objects"][i]["object_id"],
+        # A relation head's landmark query over the candidates (M,), summing to 1, and the
+        # landmark relation's belief that each candidate fits the instruction's relation (M,).
+        looks = ({"landmark": out["landmark_logp"].exp().numpy()}
+                 if "landmark_logp" in out else {})
+        fits = ({"relation": torch.sigmoid(out["relation_logit"]).numpy()}
+                if "relation_logit" in out else {})
+        return {**fits, "ranking": [{"index": int(i), "object_id": scene["objects"][i]["object_id"],
                              "score": float(scores[i]), "bbox": scene["objects"][i]["bbox"]}
                             for i in order],
                 "target": scene["objects"][top]["object_id"],

@@ -48,63 +48,58 @@ GEOM = 7
 
 class LandmarkRelation(nn.Module):
     """Reads the instruction with its own small Bi-LSTM over the token embeddings, pooled by
-    three learned attentions: the landmark's description, the target's kind (what "leftmost"
-    and "the large one" compare within), and the comparison words themselves.  Not LAB's o_l:
-    detached (J_lm through LAB cost `full` 5.9 points, README), o_l did not carry the relation
-    (measured, ds1000, full, 5 epochs: J_rel stayed at 0.35, and the logit was positive on
-    39 % of the candidates of relation frames, where 13 % hold)."""
+    two learned attentions: one for the landmark's description, one for the relation word.
+    Not LAB's o_l: detached (J_lm through LAB cost `full` 5.9 points, README), o_l did not
+    carry the relation (measured, ds1000, full, 5 epochs: J_rel stayed at 0.35, and the
+    logit was positive on 39 % of the candidates of relation frames, where 13 % hold)."""
 
-    def __init__(self, text_dim: int, embed_dim: int, relation_dim: int, hidden: int = 64):
+    def __init__(self, text_dim: int, embed_dim: int, hidden: int = 64):
         super().__init__()
         self.reader = nn.LSTM(text_dim, hidden, batch_first=True, bidirectional=True)
-        self.pool = nn.Linear(2 * hidden, 3)  # per token: landmark, kind, comparison weights
-        self.queries = nn.ModuleList(  # the landmark's description, the kind's
-            nn.Sequential(nn.Linear(2 * hidden, hidden * 4), nn.ReLU(),
-                          nn.Linear(hidden * 4, embed_dim)) for _ in range(2))
+        self.pool = nn.Linear(2 * hidden, 2)  # per token: weight for the landmark, the relation
+        self.query = nn.Sequential(nn.Linear(2 * hidden, hidden * 4), nn.ReLU(),
+                                   nn.Linear(hidden * 4, embed_dim))
         # Cosines lie in [-1, 1]; a softmax over them needs a sharper scale to pick one object.
-        self.log_scale = nn.Parameter(torch.tensor([2.3, 2.3]))  # e^2.3 = 10
-        # Its own x_r too: "in the middle" and "the large one" need its place and size.
-        self.relation = nn.Sequential(nn.Linear(2 * GEOM + relation_dim + 2 * hidden, hidden),
-                                      nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+        self.log_scale = nn.Parameter(torch.tensor(2.3))  # e^2.3 = 10
+        self.relation = nn.Sequential(nn.Linear(GEOM + 2 * hidden, hidden), nn.ReLU(),
+                                      nn.Linear(hidden, hidden), nn.ReLU(),
                                       nn.Linear(hidden, 1))
         self.alpha = nn.Parameter(torch.tensor(-0.43))  # softplus(-0.43) = 0.5
 
     def read(self, tokens, lengths):
-        """tokens (B, T, Dl) -> the landmark's, the kind's and the comparison's phrase,
-        (B, 3, 2H)."""
+        """tokens (B, T, Dl) -> the landmark's and the relation's phrase, (B, 2H) each."""
         packed = nn.utils.rnn.pack_padded_sequence(tokens, lengths.cpu(), batch_first=True,
                                                    enforce_sorted=False)
         h, _ = nn.utils.rnn.pad_packed_sequence(self.reader(packed)[0], batch_first=True,
                                                 total_length=tokens.shape[1])  # (B, T, 2H)
         pad = torch.arange(tokens.shape[1])[None, :] >= lengths[:, None]  # (B, T)
-        att = torch.softmax(self.pool(h).masked_fill(pad[..., None], -1e9), dim=1)  # (B, T, 3)
-        return torch.einsum("bth,btk->bkh", h, att)  # (B, 3, 2H)
+        att = torch.softmax(self.pool(h).masked_fill(pad[..., None], -1e9), dim=1)  # (B, T, 2)
+        phrases = torch.einsum("bth,btk->bkh", h, att)  # (B, 2, 2H)
+        return phrases[:, 0], phrases[:, 1]
 
-    def forward(self, keys, x_r, owner, tokens, lengths):
-        """keys (M, E): v of every candidate, detached; x_r (M, R); owner (M,); tokens
-        (B, T, Dl), lengths (B,): the instruction.  Returns per candidate: the comparison logit
-        (M,), and the log-probabilities (M, 2) that the landmark and the kind query give it
-        among its image's candidates."""
+    def forward(self, keys, box, owner, tokens, lengths):
+        """keys (M, E): v of every candidate, detached; box (M, 4); owner (M,); tokens
+        (B, T, Dl), lengths (B,): the instruction.  Returns per candidate: the relation logit
+        (M,) and the log-probability the landmark query gives it among its image's candidates
+        (M,)."""
         B, N, pos = padded(owner)
         E = keys.shape[1]
-        phrases = self.read(tokens, lengths)  # (B, 3, 2H)
-        q = torch.stack([f(phrases[:, n]) for n, f in enumerate(self.queries)], 1)  # (B, 2, E)
-        q = F.normalize(q, dim=-1)
+        landmark, relation = self.read(tokens, lengths)  # (B, 2H) each
+        q = F.normalize(self.query(landmark), dim=1)  # (B, E): the landmark's description
         kp = keys.new_zeros(B, N, E)
         kp[owner, pos] = keys
-        bp = x_r.new_zeros(B, N, 4)
-        bp[owner, pos] = x_r[:, :4]
+        bp = box.new_zeros(B, N, 4)
+        bp[owner, pos] = box
         valid = torch.zeros(B, N, dtype=torch.bool)
         valid[owner, pos] = True
-        sim = torch.einsum("bne,bqe->bqn", kp, q) * self.log_scale.exp()[None, :, None]
-        look = torch.log_softmax(sim.masked_fill(~valid[:, None], -1e9), dim=2)  # (B, 2, N)
+        sim = torch.einsum("bne,be->bn", kp, q) * self.log_scale.exp()  # (B, N)
+        look = torch.log_softmax(sim.masked_fill(~valid, -1e9), dim=1)  # (B, N), self included
         other = valid[:, None, :] & ~torch.eye(N, dtype=torch.bool)[None]  # (B, N_i, N_j)
-        w = sim[:, :, None, :].expand(B, 2, N, N).masked_fill(~other[:, None], -1e9)
-        w = torch.softmax(w, dim=-1) * other[:, None]  # (B, 2, N_i, N_j); lone: nothing
-        g = torch.einsum("bqij,bijg->biqg", w, geometry(bp)).reshape(B, N, 2 * GEOM)
-        feats = torch.cat([g[owner, pos], x_r, phrases[:, 2][owner]], dim=1)
-        logit = self.relation(feats).squeeze(1)  # (M,)
-        return logit, look[owner, :, pos]  # (M,), (M, 2)
+        w = torch.softmax(sim[:, None, :].expand(B, N, N).masked_fill(~other, -1e9), dim=-1)
+        w = w * other  # (B, N_i, N_j); a lone candidate attends to nothing
+        g = torch.einsum("bij,bijg->big", w, geometry(bp))  # (B, N, G)
+        logit = self.relation(torch.cat([g[owner, pos], relation[owner]], dim=1)).squeeze(1)
+        return logit, look[owner, pos]  # (M,), (M,)
 
     def bonus(self, logit: torch.Tensor) -> torch.Tensor:
         """(M,) in (0, alpha).  The logit is detached: the ranking terms may only weigh the

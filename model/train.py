@@ -15,8 +15,7 @@ from tqdm import tqdm
 from scenegen.dataset import Dataset
 
 from .config import ModelConfig, TrainConfig
-from .data import (FeatureSet, Sample, collate, collate_negatives, kind_members, landmarks,
-                   subset)
+from .data import FeatureSet, Sample, collate, collate_negatives, landmarks, subset
 from .features import BOX_SLOTS, FeatureStore
 from .network import build
 
@@ -200,8 +199,6 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
                      if cfg.landmark_attention else 0)  # J_lm's samples, likewise
             framed = sum(len(train_s[order[q]].scene["objects"]) for q in positions
                          if train_s[order[q]].instruction.get("frame"))  # J_rel's candidates
-            kinds = (sum(any(kind_members(train_s[order[q]])) for q in positions)
-                     if cfg.landmark_relation and cfg.landmark_attention else 0)  # J_kind's
             share = len(mine) / len(positions)
             losses = criterion(forward(net, batch, keep, keys), small["owner"], None,
                                small["source"],
@@ -210,8 +207,7 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
                                landmarks=(batch["owner"], batch["landmark"]),
                                landmark_count=named * share,
                                relations=(batch["holds"], batch["holds_known"]),
-                               relation_count=framed * share,
-                               kinds=(batch["owner"], batch["kind"]), kind_count=kinds * share)
+                               relation_count=framed * share)
             opt.zero_grad()
             # Scaled so that DDP's average over processes is the global batch's mean gradient.
             (losses["total"] * (len(mine) * world / len(positions))).backward()

@@ -8,7 +8,7 @@ import torch
 import torch.nn.functional as F
 
 from model.config import ModelConfig
-from model.data import Sample, collate, fits_comparisons, kind_members
+from model.data import Sample, collate, relation_holds
 from model.network import build
 from model.relations import LandmarkRelation, padded
 from model.train import forward, mine_negatives, seed_everything
@@ -29,56 +29,33 @@ def row_scene():
             "layout": "boxes"}
 
 
-def test_fits_comparisons_is_the_scene_graphs_predicates():
+def test_relation_holds_is_the_scene_graphs_predicate():
     scene = row_scene()
     left = {"category": "cup", "relation": "left_of", "landmarks": [{"category": "ball"}]}
     # o0 is left of the ball; o4 is further left, but in another box: relations stay in one place
-    assert fits_comparisons(Sample(0, {"frame": left}, scene, 0, 0)) == [True] + [False] * 4
+    assert relation_holds(Sample(0, {"frame": left}, scene, 0, 0)) == [True] + [False] * 4
     right = {**left, "relation": "right_of"}
-    assert fits_comparisons(Sample(0, {"frame": right}, scene, 2, 0)) == [False, False,
+    assert relation_holds(Sample(0, {"frame": right}, scene, 2, 0)) == [False, False,
                                                                          True, True, False]
     between = {"category": "ball", "relation": "between",
                "landmarks": [{"category": "cup", "color": "red"},
                              {"category": "cup", "color": "green"}]}
-    assert fits_comparisons(Sample(0, {"frame": between}, scene, 1, 0)) == [False, True,
+    assert relation_holds(Sample(0, {"frame": between}, scene, 1, 0)) == [False, True,
                                                                            False, False, False]
-    assert fits_comparisons(Sample(0, {"frame": {"category": "cup"}}, scene, 0, 0)) == [True] * 5
-    assert fits_comparisons(Sample(0, {}, scene, 0, 0)) is None  # no frame: nothing to teach
-    # "the leftmost cup in the top left box": o0 among the cups there; the ball would not be,
-    # beside them; o4, the only cup of its box, would be among its own
-    leftmost = {"category": "cup", "source": "tl", "position": "leftmost"}
-    assert fits_comparisons(Sample(0, {"frame": leftmost}, scene, 0, 0)) == [True, False, False,
-                                                                              False, True]
-    scene["objects"][3]["size"] = "large"
-    large = {"category": "cup", "size": "large"}
-    assert fits_comparisons(Sample(0, {"frame": large}, scene, 3, 0)) == [False] * 3 + [True,
-                                                                                         False]
-    both = {**left, "size": "large"}  # left of the ball, and large: nobody
-    assert fits_comparisons(Sample(0, {"frame": both}, scene, 0, 0)) == [False] * 5
+    assert relation_holds(Sample(0, {"frame": {"category": "cup"}}, scene, 0, 0)) == [True] * 5
+    assert relation_holds(Sample(0, {}, scene, 0, 0)) is None  # no frame: nothing to teach
 
 
-def test_kind_members_are_what_a_comparison_compares_within():
-    scene = row_scene()
-    kind = lambda frame: kind_members(Sample(0, {"frame": frame}, scene, 0, 0))  # noqa: E731
-    assert kind({"category": "cup"}) == [True, False, True, True, True]
-    assert kind({"category": "cup", "color": "red"}) == [True, False, False, False, False]
-    assert kind({"category": "cup", "not_color": "red"}) == [False, False, True, True, True]
-    assert kind({"category": "cup", "source": "tl", "size": "large"}) == [True, False, True,
-                                                                          True, False]
-    assert kind_members(Sample(0, {}, scene, 0, 0)) == [False] * 5
-
-
-def test_every_templated_target_fits_its_comparisons(sets):
-    """On a generated dataset the frame resolves to the target, so the target must fit (and be
-    of its kind); and for a relation alone, J_rel's labels are those of the generator's
-    resolver restricted to the relation."""
+def test_every_templated_target_holds_its_relation(sets):
+    """On a generated dataset the frame resolves to the target, so the target must hold; and
+    J_rel's labels are those of the generator's resolver restricted to the relation."""
     seen = 0
     for s in sets[0].samples(None):
         frame = s.instruction["frame"]
-        holds = fits_comparisons(s)
-        assert holds[s.target] and kind_members(s)[s.target], s.instruction["text"]
-        if not frame.get("relation") or frame.get("position") or frame.get("size"):
+        if not frame.get("relation"):
             continue
+        holds = relation_holds(s)
+        assert holds[s.target], s.instruction["text"]
         fits = resolve(Frame.from_dict({"category": s.scene["objects"][s.target]["category"],
                                         "relation": frame["relation"],
                                         "landmarks": frame["landmarks"]}),
@@ -92,111 +69,66 @@ def test_every_templated_target_fits_its_comparisons(sets):
 
 
 def test_shapes_and_the_look_is_a_distribution_over_each_image():
-    head = LandmarkRelation(text_dim=12, embed_dim=8, relation_dim=6)
+    head = LandmarkRelation(text_dim=12, embed_dim=8)
     owner = torch.tensor([0, 0, 0, 1, 2, 2])  # sample 1 has a lone candidate
     keys = F.normalize(torch.randn(6, 8), dim=1)
     tokens, lengths = torch.randn(3, 5, 12), torch.tensor([5, 2, 3])
-    phrases = head.read(tokens, lengths)
-    assert phrases.shape == (3, 3, 2 * 64)  # landmark, kind, comparison
+    landmark, relation = head.read(tokens, lengths)
+    assert landmark.shape == relation.shape == (3, 2 * 64)
     tail = tokens.clone()
     tail[1, 2:] = 7.0  # past its length: no effect
-    assert torch.allclose(head.read(tail, lengths), phrases, atol=1e-6)
-    logit, look = head(keys, torch.rand(6, 6), owner, tokens, lengths)
-    assert logit.shape == (6,) and look.shape == (6, 2)
-    mass = torch.zeros(3, 2).index_add_(0, owner, look.exp())  # per image, per query
-    assert torch.allclose(mass, torch.ones(3, 2), atol=1e-6)
+    assert torch.allclose(head.read(tail, lengths)[0], landmark, atol=1e-6)
+    logit, look = head(keys, torch.rand(6, 4), owner, tokens, lengths)
+    assert logit.shape == look.shape == (6,)
+    mass = torch.zeros(3).index_add_(0, owner, look.exp())
+    assert torch.allclose(mass, torch.ones(3), atol=1e-6)
     bonus = head.bonus(logit)
     assert bool((bonus > 0).all() and (bonus < F.softplus(head.alpha)).all())
 
 
-KINDS, N, B = 4, 6, 64  # the toy tasks: objects of 4 kinds, 6 to an image, 64 images
-
-
-def toy_words(named, right):
-    """Two tokens: the named kind, then left (0) or right (1)."""
-    words = torch.zeros(B, 2, KINDS + 2)
-    words[torch.arange(B), 0, named] = 1.0
-    words[torch.arange(B), 1, KINDS + right] = 1.0
-    return words
-
-
-def trained_on(task, query: int, steps: int = 400):
-    """A small head trained on J_rel and one query's term (0: landmark, J_lm; 1: kind, J_kind)
-    over fresh toy images from ``task``; returns it with a held-out batch and its outputs."""
-    head = LandmarkRelation(text_dim=KINDS + 2, embed_dim=KINDS, relation_dim=4, hidden=32)
+def test_j_rel_and_j_lm_teach_a_relation_no_single_candidate_shows():
+    """Objects of 4 kinds at random places; the instruction names a landmark kind (one object
+    of it per image) and left or right.  Which candidates hold depends on where the landmark
+    is, so no per-candidate feature tells; trained on J_rel + J_lm the relation logit gets it
+    right on held-out images (a constant guess gets about half)."""
+    g = torch.Generator().manual_seed(0)
+    kinds, n, B = 4, 6, 64
+    head = LandmarkRelation(text_dim=kinds + 2, embed_dim=kinds, hidden=32)
     _, loss = build(ModelConfig(landmark_relation=1.0, landmark_attention=1.0))
     opt = torch.optim.Adam(head.parameters(), 3e-3)
-    owner = torch.arange(B).repeat_interleave(N)
-    known, two = torch.ones(B * N, dtype=torch.bool), torch.full((B,), 2)
-    query_term = (loss.loss_lm, loss.loss_kind)[query]
-    for _ in range(steps):
-        keys, box, words, fits, marked = task()
+    owner = torch.arange(B).repeat_interleave(n)
+
+    def task():
+        kind = torch.randint(1, kinds, (B, n), generator=g)
+        kind[:, 1] = 0  # object 1 is the landmark, the only one of its kind
+        perm = torch.argsort(torch.rand(B, n, generator=g), dim=1)
+        kind = torch.gather(kind, 1, perm)
+        mark = kind == 0
+        right = torch.randint(0, 2, (B,), generator=g)
+        box = torch.cat([torch.rand(B, n, 2, generator=g), torch.full((B, n, 2), 0.1)], 2)
+        lx = (box[..., 0] * mark).sum(1, keepdim=True)  # (B, 1) the landmark's x
+        holds = torch.where(right[:, None] == 1, box[..., 0] > lx, box[..., 0] < lx) & ~mark
+        words = torch.zeros(B, 2, kinds + 2)  # two tokens: the landmark's kind, the relation
+        words[:, 0, 0] = 1.0
+        words[torch.arange(B), 1, kinds + right] = 1.0
+        keys = F.one_hot(kind, kinds).float().reshape(B * n, kinds)
+        return keys, box.reshape(B * n, 4), words, holds.reshape(-1), mark.reshape(-1)
+
+    known, two = torch.ones(B * n, dtype=torch.bool), torch.full((B,), 2)
+    for _ in range(400):
+        keys, box, words, holds, mark = task()
         logit, look = head(keys, box, owner, words, two)
-        out = {"score": torch.zeros(B * N), "relation_logit": logit,
-               ("landmark_logp", "kind_logp")[query]: look[:, query]}
-        value = loss.loss_rel(out, (fits, known)) + query_term(out, (owner, marked))
+        out = {"score": torch.zeros(B * n), "relation_logit": logit, "landmark_logp": look}
+        value = loss.loss_rel(out, (holds, known)) + loss.loss_lm(out, (owner, mark))
         opt.zero_grad()
         value.backward()
         opt.step()
-    batch = task()
+    keys, box, words, holds, mark = task()
     with torch.no_grad():
-        logit, look = head(batch[0], batch[1], owner, batch[2], two)
-    return batch, logit, look, owner
-
-
-def test_j_rel_and_j_lm_teach_a_relation_no_single_candidate_shows():
-    """The instruction names a landmark kind (one object of it per image) and left or right.
-    Which candidates hold depends on where the landmark is, so no per-candidate feature tells;
-    trained on J_rel + J_lm the relation logit gets it right on held-out images (a constant
-    guess gets about half)."""
-    g = torch.Generator().manual_seed(0)
-
-    def task():
-        kind = torch.randint(1, KINDS, (B, N), generator=g)
-        kind[:, 1] = 0  # the landmark, the only one of its kind, shuffled into place
-        kind = torch.gather(kind, 1, torch.argsort(torch.rand(B, N, generator=g), dim=1))
-        mark = kind == 0
-        right = torch.randint(0, 2, (B,), generator=g)
-        box = torch.cat([torch.rand(B, N, 2, generator=g), torch.full((B, N, 2), 0.1)], 2)
-        lx = (box[..., 0] * mark).sum(1, keepdim=True)  # (B, 1) the landmark's x
-        holds = torch.where(right[:, None] == 1, box[..., 0] > lx, box[..., 0] < lx) & ~mark
-        keys = F.one_hot(kind, KINDS).float().reshape(B * N, KINDS)
-        return (keys, box.reshape(B * N, 4), toy_words(torch.zeros(B, dtype=torch.long), right),
-                holds.reshape(-1), mark.reshape(-1))
-
-    (_, _, _, holds, mark), logit, look, _ = trained_on(task, query=0)
+        logit, look = head(keys, box, owner, words, two)
     right = ((logit > 0) == holds)[~mark].float().mean()
     assert float(right) > 0.9, float(right)
-    assert float(look[:, 0].exp()[mark].mean()) > 0.8  # and the query found the landmark
-
-
-def test_j_rel_and_j_kind_teach_the_leftmost_of_a_kind():
-    """"The leftmost (or rightmost) duck": which candidate fits depends on where the other ducks
-    are.  Trained on J_rel + J_kind, the comparison logit tells on held-out images whether each
-    candidate would be the leftmost of the named kind (itself included), and the kind query
-    finds the kind's members."""
-    g = torch.Generator().manual_seed(1)
-
-    def task():
-        kind = torch.randint(0, KINDS, (B, N), generator=g)
-        named = kind[:, 0]  # a kind present in the image
-        member = kind == named[:, None]
-        right = torch.randint(0, 2, (B,), generator=g)
-        x = torch.rand(B, N, generator=g)
-        box = torch.stack([x, torch.rand(B, N, generator=g), *[torch.full((B, N), 0.1)] * 2], 2)
-        key = x * torch.where(right == 1, -1.0, 1.0)[:, None]  # rightmost: the leftmost of -x
-        others = torch.where(member, key, torch.inf)  # (B, N) members' keys
-        best_other = torch.stack([torch.cat([others[:, :i], others[:, i + 1:]], 1).min(1).values
-                                  for i in range(N)], 1)  # (B, N) the best member but i
-        keys = F.one_hot(kind, KINDS).float().reshape(B * N, KINDS)
-        return (keys, box.reshape(B * N, 4), toy_words(named, right),
-                (key < best_other).reshape(-1), member.reshape(-1))
-
-    (_, _, _, fits, member), logit, look, owner = trained_on(task, query=1)
-    right = ((logit > 0) == fits).float().mean()
-    assert float(right) > 0.9, float(right)
-    mass = torch.zeros(B).index_add_(0, owner, look[:, 1].exp() * member)
-    assert float(mass.mean()) > 0.8, float(mass.mean())
+    assert float(look.exp()[mark].mean()) > 0.8  # and the query found the landmark
 
 
 def test_the_mined_sub_batch_scores_as_the_full_batch(sets):
@@ -258,10 +190,10 @@ def test_settings_reach_the_run_and_bad_ones_are_refused(tiny, tmp_path, capsys)
     scene = ds.scenes()[0]
     out = Predictor.from_checkpoint(tmp_path / "r" / "best.pt").predict(
         ds.image_path(scene), [o["bbox"] for o in scene["objects"]], "the cup left of the ball")
-    for name in ("landmark", "kind"):  # where the two queries look, one probability each
-        look = out["attention"][name]
-        assert look.shape == (len(scene["objects"]),) and abs(float(look.sum()) - 1) < 1e-5
-    assert out["comparison"].shape == look.shape and 0 <= out["comparison"].min() <= 1
+    look = out["attention"]["landmark"]  # where the landmark query looks: a probability each
+    assert look.shape == (len(scene["objects"]),) and abs(float(look.sum()) - 1) < 1e-5
+    assert out["relation"].shape == look.shape
+    assert 0 <= out["relation"].min() and out["relation"].max() <= 1
     pics = explain(tmp_path / "r" / "best.pt", tiny, tmp_path / "pics", split="val", n=2)
     assert len(pics) == 2
     import numpy as np
