@@ -2,9 +2,10 @@
 names a landmark present in the scene, is the candidate the query weighs most (the target aside)
 one of the named landmarks (``data.landmarks``)?  Beside it, the same for a uniform guess among
 the other candidates, and the top-1 of those instructions, for each checkpoint given.  For the
-landmark relation (``--landmark-relation``) also: how often its logit's sign agrees with the
-scene graph's predicate on a candidate (``data.relation_holds``), and how often the target's
-logit is the highest among the candidates of its category ("among its kind").
+landmark relation (``--landmark-relation``) also: how well its logit orders the candidates that
+hold the relation (scene graph, ``data.relation_holds``) above those that do not, within each
+instruction (AUC; 0.5 is chance), and how often the target's logit is the highest among the
+candidates of its category ("among its kind"; beside it, a uniform guess among them).
 
     python benchmarks/probe_landmarks.py DATASET CHECKPOINT [CHECKPOINT ...]
 
@@ -23,7 +24,8 @@ from model.train import encoder_kw, forward, load_checkpoint, load_sets
 
 @torch.no_grad()
 def probe(model, samples, sets) -> dict[str, float]:
-    found, chance, right, agree, first, guess = [], [], [], [], [], []
+    found, chance, right, first, guess = [], [], [], [], []
+    pairs = [0.0, 0]  # candidate pairs (holds, does not) of one instruction: ordered right, all
     for i in range(0, len(samples), 64):
         chunk = samples[i:i + 64]
         b = collate(chunk, sets)
@@ -38,14 +40,18 @@ def probe(model, samples, sets) -> dict[str, float]:
             right.append(int(out["score"][idx].argmax()) == s.target)
             if "relation_logit" in out:
                 logit, holds = out["relation_logit"][idx], relation_holds(s)
-                agree += [bool(v > 0) == h for v, h in zip(logit.tolist(), holds)]
+                yes = [float(v) for v, h in zip(logit, holds) if h]
+                no = [float(v) for v, h in zip(logit, holds) if not h]
+                pairs[0] += sum((a > b) + 0.5 * (a == b) for a in yes for b in no)
+                pairs[1] += len(yes) * len(no)
                 kind = s.scene["objects"][s.target]["category"]
                 like = [n for n, o in enumerate(s.scene["objects"]) if o["category"] == kind]
                 first.append(max(like, key=lambda n: float(logit[n])) == s.target)
                 guess.append(1 / len(like))
     mean = lambda xs: sum(xs) / len(xs) if xs else float("nan")  # noqa: E731
     return {"n": len(found), "found": mean(found), "chance": mean(chance), "top1": mean(right),
-            "agree": mean(agree), "first": mean(first), "guess": mean(guess)}
+            "auc": pairs[0] / pairs[1] if pairs[1] else float("nan"), "first": mean(first),
+            "guess": mean(guess)}
 
 
 def main() -> int:
@@ -55,7 +61,7 @@ def main() -> int:
     ap.add_argument("--split", default="test")
     args = ap.parse_args()
     print(f"{'checkpoint':<50} {'n':>5} {'query on a landmark':>20} {'chance':>7} {'top-1':>6} "
-          f"{'relation agrees':>16} {'target first among its kind':>28} {'chance':>7}")
+          f"{'relation AUC':>13} {'target first among its kind':>28} {'chance':>7}")
     for path in args.checkpoints:
         model, cfg, tcfg, _ = load_checkpoint(path)
         if not (cfg.relation_head or cfg.landmark_relation):
@@ -65,7 +71,7 @@ def main() -> int:
         samples = [s for s in sets[0].samples(args.split) if any(landmarks(s))]
         r = probe(model, samples, sets)
         print(f"{path:<50} {r['n']:>5} {r['found']:>20.3f} {r['chance']:>7.3f} {r['top1']:>6.3f} "
-              f"{r['agree']:>16.3f} {r['first']:>28.3f} {r['guess']:>7.3f}", flush=True)
+              f"{r['auc']:>13.3f} {r['first']:>28.3f} {r['guess']:>7.3f}", flush=True)
     return 0
 
 
