@@ -46,7 +46,10 @@ class ModelConfig:
     # without the head (benchmarks/probe_landmarks.py, README), so it is off by default
     landmark_relation: float = 0.0  # weight of J_rel (loss.MTCMLoss.loss_rel); > 0 adds
     # relations.LandmarkRelation, whose landmark query looks the landmark up in the candidates'
-    # v and whose relation logit the scene graph's predicate supervises.  Not in the paper
+    # v and whose relation logit the scene graph's predicate supervises.  With
+    # landmark_attention 1, full, 5 epochs on ds1000: test top-1 73.7, 73.2, 72.4 over seeds
+    # 0-2 against 70.7, 70.6, 70.5 (paired p = 0.018), landmarks 66.7 against 54.0 (README).
+    # Off by default: it is not in the paper, and it learns only from templated frames
     input_dropout: float = 0.0  # dropout on o_t, o_c and o_l before the perception MLPs
     margin: float = 0.2  # triplet / hinge margin on cosine similarities
     branch_loss: str = "triplet"  # J_l/J_t/J_c form; see loss.MTCMLoss ("embedding", the hinge
