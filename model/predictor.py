@@ -92,7 +92,8 @@ class Predictor:
                  if "landmark_logp" in out else {})
         fits = ({"relation": torch.sigmoid(out["relation_logit"]).numpy()}
                 if "relation_logit" in out else {})
-        return {**fits, "ranking": [{"index": int(i), "object_id": scene["objects"][i]["object_id"],
+        return {**fits,
+                "ranking": [{"index": int(i), "object_id": scene["objects"][i]["object_id"],
                              "score": float(scores[i]), "bbox": scene["objects"][i]["bbox"]}
                             for i in order],
                 "target": scene["objects"][top]["object_id"],

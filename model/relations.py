@@ -12,11 +12,12 @@ the generator wrote for each templated instruction:
   embeddings v, detached: v is what the ranking terms train to match descriptions, so finding
   "the blue tube" is the task the model already does well; J_lm supervises the query;
 - the relation is a per-candidate logit from the landmark's attended geometry relative to the
-  candidate and the instruction's relation phrase, supervised by J_rel with the scene graph's own predicate
-  (``data.relation_holds``: exactly what the generator meant by "left of", "near", ...);
+  candidate and the instruction's relation phrase, supervised by J_rel with the scene graph's
+  own predicate (``data.relation_holds``: exactly what the generator meant by "left of");
 - it adds ``alpha * sigmoid(logit)`` to the score, alpha learned and the logit detached (only
-  J_rel says what the relation is): candidates that fail the relation lose up to alpha.  A frame without a relation teaches "every candidate holds", so
-  the bonus is the same for all and ranks nothing.
+  J_rel says what the relation is): candidates that fail the relation lose up to alpha.  A
+  frame without a relation teaches "every candidate holds", so the bonus is the same for all
+  and ranks nothing.
 """
 from __future__ import annotations
 
@@ -102,9 +103,9 @@ class LandmarkRelation(nn.Module):
         return logit, look[owner, pos]  # (M,), (M,)
 
     def bonus(self, logit: torch.Tensor) -> torch.Tensor:
-        """(M,) in (0, alpha).  The logit is detached: the ranking terms may only weigh the
-        relation's answer (alpha), not change it.  With its gradient they used it as one more
-        free score, against J_rel: on ds1000 (full, 5 epochs) J_rel stayed at 0.35, worse than
-        a guess from the frame alone, and its sign agreed with the predicate on 48 % of the
-        candidates of the landmark test instructions (benchmarks/probe_landmarks.py)."""
+        """(M,) in (0, alpha).  The logit is detached, so that the ranking terms weigh the
+        relation's answer (alpha) and only J_rel says what the relation is.  A choice, not a
+        measured gain: detaching alone, with the head still reading LAB's o_l, left J_rel where
+        it was (0.474, 0.324 over two epochs against 0.473, 0.325; that run was stopped); what
+        made it learn was the head's own reading of the tokens."""
         return F.softplus(self.alpha) * torch.sigmoid(logit.detach())
