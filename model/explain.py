@@ -86,11 +86,13 @@ def _draw(ds, s, a_c, top, delta_c, words, sal, out: Path, look=None) -> Path:
     canvas = Image.new("RGB", (pic.width, pic.height + 20 * lines + 30), "white")
     canvas.paste(pic, (0, 0))
     d = ImageDraw.Draw(canvas)
-    marks = [(s.target, (0, 200, 0)), (top, (255, 0, 220))]
-    marks += [(look[0], (255, 150, 0))] if look else []
-    for idx, colour in marks:
+    # The landmark query's box sits 3 px outside the others: it is often the target itself.
+    marks = [(s.target, (0, 200, 0), 0), (top, (255, 0, 220), 0)]
+    marks += [(look[0], (255, 150, 0), 3)] if look else []
+    for idx, colour, out_by in marks:
         x, y, w, h = (v * k for v in scene["objects"][idx]["bbox"])
-        d.rectangle([x, y, x + w - 1, y + h - 1], outline=colour, width=2)
+        d.rectangle([x - out_by, y - out_by, x + w - 1 + out_by, y + h - 1 + out_by],
+                    outline=colour, width=2)
     x, y = 4, pic.height + 6
     for word, v in zip(words, list(sal) + [0.0] * (len(words) - len(sal))):
         width = d.textlength(word, font=font) + 6
