@@ -40,10 +40,11 @@ class ModelConfig:
     # 98 % of the time against 72 % (mtcm eval).  Weights 0.1, 0.3 did not learn it in 5 epochs
     landmark_attention: float = 0.0  # weight of J_lm (loss.MTCMLoss.loss_lm), which shows the
     # relation head's landmark query the objects a templated instruction's frame names as its
-    # landmarks; needs relation_head.  Unsupervised, the query looked at a landmark 6 % of the
-    # time on ds1000's landmark test instructions, below chance (8 %; full, seed 0, 5 epochs);
-    # at 0.3 it does 37 %, but landmark top-1 54.6 % against 52.5 %, test 69.4 % against 70.7 %
-    # without the head (benchmarks/probe_landmarks.py, README), so it is off by default
+    # landmarks; needs relation_head or landmark_relation.  Unsupervised, the query looked at a
+    # landmark 6 % of the time on ds1000's landmark test instructions, below chance (8 %; full,
+    # seed 0, 5 epochs); at 0.3 it does 37 %, but landmark top-1 54.6 % against 52.5 %, test
+    # 69.4 % against 70.7 % without the head (benchmarks/probe_landmarks.py, README), so it is
+    # off by default; with landmark_relation it is used at 1 (the measured runs)
     landmark_relation: float = 0.0  # weight of J_rel (loss.MTCMLoss.loss_rel); > 0 adds
     # relations.LandmarkRelation, whose landmark query looks the landmark up in the candidates'
     # v and whose relation logit the scene graph's predicate supervises.  With
