@@ -7,6 +7,7 @@
                                           --delta-c 0,50,100 --jobs 2]
     mtcm explain CHECKPOINT DATASET --out DIR [--split test --n 8]
     mtcm import-pfnpic PFN_PIC_DATASET_DIR --out DIR [--lang en]
+    mtcm adapt-vision DATASET... --out lite0-adapted.pth [--epochs 4 --seed 0]
 """
 from __future__ import annotations
 
@@ -90,6 +91,34 @@ def _import(args) -> int:
     return 0
 
 
+def _adapt(args) -> int:
+    from .adapt import adapt_vision
+    from .config import AdaptConfig
+    cfg = AdaptConfig(epochs=args.epochs, lr=args.lr, batch_size=args.batch_size,
+                      seed=args.seed, flip=args.flip)
+    report = adapt_vision(args.datasets, args.out, cfg, args.vision_weights,
+                          progress=not args.quiet)
+    last = report["history"][-1]
+    val = ", ".join(f"{a} {last[f'val_{a}']:.3f}" for a in ("category", "color")
+                    if f"val_{a}" in last)
+    print(f"mtcm adapt-vision: {report['objects']['train']} train objects, {cfg.epochs} epochs"
+          f"{'; val ' + val if val else ''}; wrote {args.out} (train with --vision-weights "
+          f"{args.out})")
+    return 0
+
+
+def _positive_float(what: str):
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}")
+        if not x > 0:
+            raise argparse.ArgumentTypeError(f"{what} must be positive, got {text}")
+        return x
+    return parse
+
+
 def _betas(text: str) -> tuple[float, float]:
     try:
         b1, b2 = (float(x) for x in text.split(","))
@@ -154,7 +183,8 @@ def _model_options(p: argparse.ArgumentParser) -> None:
                    help="a local Hugging Face BERT folder (default: all-MiniLM-L6-v2)")
     p.add_argument("--backbone", choices=["efficientnet-lite0", "resnet50"], default=tdef.backbone)
     p.add_argument("--vision-weights", default=None, dest="vision_weights", metavar="FILE",
-                   help="torchvision ResNet-50 state dict (needed for --backbone resnet50)")
+                   help="torchvision ResNet-50 state dict (needed for --backbone resnet50), or an "
+                   "EfficientNet-Lite0 one (mtcm adapt-vision writes one)")
 
 
 def _model_kw(args) -> tuple[dict, dict]:
@@ -171,7 +201,7 @@ def _model_kw(args) -> tuple[dict, dict]:
 
 
 def parser() -> argparse.ArgumentParser:
-    from .config import VARIANTS
+    from .config import VARIANTS, AdaptConfig
     ap = argparse.ArgumentParser(prog="mtcm", allow_abbrev=False, description="MTCM-AB")
     sub = ap.add_subparsers(dest="command", required=True)
     p = sub.add_parser("train", allow_abbrev=False, help="train on one or more datasets")
@@ -226,6 +256,23 @@ def parser() -> argparse.ArgumentParser:
     _model_options(p)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(fn=_experiment)
+    p = sub.add_parser("adapt-vision", allow_abbrev=False,
+                       help="fine-tune EfficientNet-Lite0 on the datasets' object labels")
+    p.add_argument("datasets", nargs="+")
+    p.add_argument("--out", required=True, metavar="FILE",
+                   help="state dict to write (then: mtcm train --vision-weights FILE)")
+    adef = AdaptConfig()
+    p.add_argument("--epochs", type=_at_least_one("--epochs"), default=adef.epochs)
+    p.add_argument("--seed", type=int, default=adef.seed)
+    p.add_argument("--lr", type=_positive_float("--lr"), default=adef.lr)
+    p.add_argument("--batch-size", type=_at_least_one("--batch-size"), default=adef.batch_size,
+                   dest="batch_size")
+    p.add_argument("--no-flip", action="store_false", dest="flip",
+                   help="no mirrored crops")
+    p.add_argument("--vision-weights", default=None, dest="vision_weights", metavar="FILE",
+                   help="start from this EfficientNet-Lite0 state dict (default: ImageNet's)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(fn=_adapt)
     p = sub.add_parser("import-pfnpic", allow_abbrev=False, help="PFN-PIC -> dataset contract")
     p.add_argument("source", help="PFN-PIC's dataset/ folder (en.train.jsonl, image_file/)")
     p.add_argument("--out", required=True)

@@ -124,3 +124,19 @@ class TrainConfig:
         if self.lr_schedule not in LR_SCHEDULES:
             raise ValueError(f"lr_schedule must be one of {', '.join(LR_SCHEDULES)}, "
                              f"got {self.lr_schedule!r}")
+
+
+@dataclass(frozen=True)
+class AdaptConfig:
+    epochs: int = 4  # ds1000, seed 0, val category by epoch 0.831, 0.872, 0.885, 0.886: flat by 4
+    lr: float = 3e-4  # the pretrained blocks; a new head starts from nothing and takes head_lr
+    head_lr: float = 1e-3
+    batch_size: int = 64
+    seed: int = 0
+    flip: bool = True  # mirror half of each batch (on the block's map): objects lie any way round
+
+    def __post_init__(self):
+        if self.epochs < 1 or self.batch_size < 1:
+            raise ValueError("epochs and batch_size must be at least 1")
+        if self.lr <= 0 or self.head_lr <= 0:
+            raise ValueError("lr and head_lr must be positive")

@@ -19,19 +19,29 @@ class CliResult:
         self.code, self.out, self.err = code, out, err
 
 
-@pytest.fixture
-def cli(capsys):
-    """Run ``scenegen ARGS`` in-process through its entry point; returns code, stdout, stderr."""
-
+def _runner(entry, capsys):
     def run(*args):
         try:
-            code = main([str(a) for a in args])
+            code = entry([str(a) for a in args])
         except SystemExit as e:  # argparse exits on bad flags, as the console script would
             code = e.code
         captured = capsys.readouterr()
         return CliResult(code, captured.out, captured.err)
 
     return run
+
+
+@pytest.fixture
+def cli(capsys):
+    """Run ``scenegen ARGS`` in-process through its entry point; returns code, stdout, stderr."""
+    return _runner(main, capsys)
+
+
+@pytest.fixture
+def mtcm_cli(capsys):
+    """The same for ``mtcm ARGS``."""
+    from model.cli import main as mtcm
+    return _runner(mtcm, capsys)
 
 
 def run_subprocess(*args, **kw) -> subprocess.CompletedProcess:

@@ -1,0 +1,96 @@
+"""mtcm adapt-vision: fine-tuning EfficientNet-Lite0 on a dataset's object labels, then training
+on the adapted encoder's features (real backbone, real crops of the tiny scenes)."""
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from model.adapt import Adapter
+from model.cli import main as mtcm
+from model.encoders import VisionEncoder
+from model.features import FeatureStore
+from model.train import load_checkpoint
+
+
+@pytest.fixture(scope="module")
+def adapted(tiny, tmp_path_factory):
+    out = tmp_path_factory.mktemp("adapt") / "lite0.pth"
+    assert mtcm(["adapt-vision", str(tiny), "--out", str(out), "--epochs", "3", "--quiet"]) == 0
+    return out
+
+
+def test_only_the_blocks_after_the_context_block_change(adapted):
+    base, new = VisionEncoder(), VisionEncoder("efficientnet-lite0", str(adapted))
+    cut = Adapter(base).cut
+    old_sd, new_sd = base.net.state_dict(), new.net.state_dict()
+    assert old_sd.keys() == new_sd.keys()
+    changed = {k for k in old_sd if not torch.equal(old_sd[k], new_sd[k])}
+    frozen = {k for k in old_sd if k.startswith(("_conv_stem", "_bn0"))
+              or any(k.startswith(f"_blocks.{i}.") for i in range(cut))}
+    assert changed and not changed & frozen  # the context map is what it was
+    assert any(k.startswith("_conv_head") for k in changed)
+
+
+def test_report_names_what_it_learned(adapted):
+    report = json.loads(adapted.with_name(adapted.name + ".json").read_text())
+    losses = [row["loss"] for row in report["history"]]
+    assert len(losses) == 3 and losses[-1] < losses[0]  # it learns the train crops
+    assert report["config"]["seed"] == 0 and report["objects"]["train"] > 20
+    assert set(report["vocab"]) == {"category", "color"}
+    assert all(0.0 <= report["history"][-1][f"val_{a}"] <= 1.0 for a in ("category", "color"))
+
+
+def test_same_seed_same_weights_other_seed_other_weights(tiny, adapted, tmp_path, mtcm_cli):
+    for name, seed in (("again.pth", "0"), ("other.pth", "1")):
+        assert mtcm_cli("adapt-vision", str(tiny), "--out", str(tmp_path / name), "--epochs", "3",
+                   "--seed", seed, "--quiet").code == 0
+    ref = torch.load(adapted, weights_only=True)
+    again = torch.load(tmp_path / "again.pth", weights_only=True)
+    other = torch.load(tmp_path / "other.pth", weights_only=True)
+    assert all(torch.equal(ref[k], again[k]) for k in ref)
+    assert not all(torch.equal(ref[k], other[k]) for k in ref)
+
+
+def test_features_are_keyed_by_the_weights_content(tiny, adapted, tmp_path):
+    """Two adapted files of one name and size must not share a feature cache."""
+    twin = tmp_path / adapted.name
+    sd = torch.load(adapted, weights_only=True)
+    sd["_conv_head.weight"] = sd["_conv_head.weight"] + 1.0
+    torch.save(sd, twin.with_name(twin.name + ".tmp"))  # as adapt_vision writes it
+    twin.with_name(twin.name + ".tmp").replace(twin)
+    assert twin.stat().st_size == adapted.stat().st_size
+    keys = [FeatureStore(tiny, vision_weights=w, progress=False).keys()
+            for w in (None, str(adapted), str(twin))]
+    assert len({k["target"] for k in keys}) == 3 and len({k["context"] for k in keys}) == 3
+    assert len({k["text"] for k in keys}) == 1  # the instructions' features stay shared
+
+
+def test_train_on_adapted_features_and_predict(tiny, adapted, tmp_path, mtcm_cli):
+    run = tmp_path / "run"
+    r = mtcm_cli("train", str(tiny), "--out", str(run), "--epochs", "1", "--vision-weights",
+            str(adapted), "--quiet")
+    assert r.code == 0, r.err
+    _, _, tcfg, _ = load_checkpoint(run / "best.pt")
+    assert tcfg.vision_weights == str(adapted)  # eval, predict and Predictor load it again
+    store = FeatureStore(tiny, vision_weights=str(adapted), progress=False)
+    feats = store.load()
+    enc = VisionEncoder("efficientnet-lite0", str(adapted))
+    (key, crop), = [next(store._crops(None))]
+    assert torch.allclose(torch.from_numpy(enc.target_features([crop])[0].astype("float32")),
+                          torch.from_numpy(feats["target"][key].astype("float32")), atol=1e-2)
+    assert mtcm_cli("eval", str(run / "best.pt"), str(tiny), "--quiet").code == 0
+
+
+def test_bad_input_is_named(tiny, tmp_path, mtcm_cli):
+    r = mtcm_cli("adapt-vision", str(tiny), "--out", str(tmp_path / "w.pth"), "--epochs", "0")
+    assert r.code == 2 and "--epochs must be at least 1" in r.err
+    r = mtcm_cli("adapt-vision", str(tiny), "--out", str(tmp_path / "w.pth"), "--lr", "-1")
+    assert r.code == 2 and "--lr must be positive" in r.err
+    r = mtcm_cli("adapt-vision", str(tmp_path / "nope"), "--out", str(tmp_path / "w.pth"))
+    assert r.code == 2 and "does not exist" in r.err
+    r = mtcm_cli("train", str(tiny), "--out", str(tmp_path / "r"), "--vision-weights",
+            str(tmp_path / "missing.pth"), "--quiet")
+    assert r.code == 2 and "missing.pth" in r.err
+    assert not (tmp_path / "w.pth").exists()
