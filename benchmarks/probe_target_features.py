@@ -4,11 +4,17 @@ scenes, for the current crop recipe against the previous one (96 px squashed to 
 colour histogram), measured in the same run.  It bounds what any head on f_t can learn.
 
     python benchmarks/probe_target_features.py DATASET [--every 3]   # every 3rd train scene
+    python benchmarks/probe_target_features.py DATASET --vision-weights lite0-adapted.pth
+
+With ``--vision-weights`` (files that ``mtcm adapt-vision`` wrote) it adds a row for each: the
+current recipe on the adapted encoder, against the same objects.  Adapted on the same dataset's
+train split, the probe's val scenes stay unseen by both.
 """
 from __future__ import annotations
 
 import argparse
 from collections import Counter
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -64,20 +70,26 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("dataset")
     ap.add_argument("--every", type=int, default=3, help="use every k-th train scene")
+    ap.add_argument("--vision-weights", nargs="*", default=[], dest="vision_weights",
+                    metavar="FILE", help="EfficientNet-Lite0 state dicts to compare")
     args = ap.parse_args()
     enc = VisionEncoder()
     items = crops(Dataset(args.dataset), args.every)
     print(f"objects: {len(items['train'])} from train scenes, {len(items['val'])} from val scenes")
     recipes = {"previous (96 px squashed)": lambda b: previous_recipe(enc, b),
                "current (160 px letterboxed + colour)": enc.target_features}
-    print(f"{'recipe':<40} {'category':>9} {'colour':>7}")
+    for w in args.vision_weights:
+        recipes[f"current, adapted ({Path(w).name})"] = VisionEncoder(
+            "efficientnet-lite0", w).target_features
+    width = max(map(len, recipes)) + 1
+    print(f"{'recipe':<{width}} {'category':>9} {'colour':>7}")
     for name, fn in recipes.items():
         X = {k: features(fn, v) for k, v in items.items()}
         cat, confused = probe(X, {k: [c for _, c, _ in v] for k, v in items.items()})
         col, _ = probe(X, {k: [c for _, _, c in v] for k, v in items.items()})
-        print(f"{name:<40} {cat:>9.3f} {col:>7.3f}", flush=True)
-    print("commonest category confusions (current):",
-          ", ".join(f"{a}->{b} {n}" for (a, b), n in confused.most_common(6)))
+        print(f"{name:<{width}} {cat:>9.3f} {col:>7.3f}", flush=True)
+        print("  commonest category confusions:",
+              ", ".join(f"{a}->{b} {n}" for (a, b), n in confused.most_common(6)))
     return 0
 
 

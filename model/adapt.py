@@ -42,16 +42,20 @@ class Heads(nn.Module):
 
 
 def labelled_crops(roots, splits=("train", "val")):
-    """(split, crop, {attribute: value}) for every object that has all ATTRIBUTES."""
-    for root in roots:
-        store = FeatureStore(root, progress=False)
-        split_of = {s["scene_id"]: s["split"] for s in store.ds.scenes()}
-        objects = {(s["scene_id"], o["object_id"]): o for s in store.ds.scenes()
-                   for o in s["objects"]}
-        for key, crop in store._crops(None):
-            o = objects[key]
-            if split_of[key[0]] in splits and all(o.get(a) for a in ATTRIBUTES):
-                yield split_of[key[0]], crop, {a: o[a] for a in ATTRIBUTES}
+    """(split, crop, {attribute: value}) for every object of the splits' scenes that has all
+    ATTRIBUTES, and how many objects those scenes hold."""
+    stores = [FeatureStore(root, progress=False) for root in roots]
+    chosen = [[s for s in st.ds.scenes() if s["split"] in splits] for st in stores]
+
+    def crops():
+        for store, scenes in zip(stores, chosen):
+            objects = {(s["scene_id"], o["object_id"]): (s["split"], o) for s in scenes
+                       for o in s["objects"]}
+            for key, crop in store._crops(None, scenes):
+                split, o = objects[key]
+                if all(o.get(a) for a in ATTRIBUTES):
+                    yield split, crop, {a: o[a] for a in ATTRIBUTES}
+    return crops(), sum(len(s["objects"]) for scenes in chosen for s in scenes)
 
 
 class Adapter:
@@ -102,7 +106,8 @@ def adapt_vision(roots, out: str | Path, cfg: AdaptConfig = AdaptConfig(),
         batch.clear()
 
     t0 = time.time()
-    for item in tqdm(labelled_crops(roots), desc="crops", disable=not progress):
+    items, total = labelled_crops(roots)
+    for item in tqdm(items, total=total, desc="crops", disable=not progress):
         batch.append(item)
         if len(batch) == 64:
             flush()

@@ -163,8 +163,8 @@ class FeatureStore:
                 feats[r["instruction_id"]] = f
         return feats
 
-    def _crops(self, grow: int | None):
-        for scene in self.ds.scenes():
+    def _crops(self, grow: int | None, scenes=None):
+        for scene in self.ds.scenes() if scenes is None else scenes:
             with Image.open(self.ds.image_path(scene)) as im:
                 img = im.convert("RGB")
             for o in scene["objects"]:
