@@ -158,7 +158,8 @@ def adapt_vision(roots, out: str | Path, cfg: AdaptConfig = AdaptConfig(),
             row.update({f"val_{a}": acc for a, acc in score(adapter, heads, *tensors["val"]).items()})
         history.append(row)
         if progress:
-            print("adapt epoch " + ", ".join(f"{k} {v:.4g}" for k, v in row.items()))
+            print(f"adapt epoch {epoch + 1}: " + ", ".join(f"{k} {v:.4g}" for k, v in row.items()
+                                                       if k != "epoch"))
     adapter.net.eval()
     tmp = out.with_name(out.name + ".tmp")
     torch.save(adapter.net.state_dict(), tmp)
