@@ -128,6 +128,7 @@ class TrainConfig:
 
 @dataclass(frozen=True)
 class AdaptConfig:
+    """model.adapt: fine-tuning the vision encoder on a dataset's object labels."""
     epochs: int = 4  # ds1000, seed 0, val category by epoch 0.831, 0.872, 0.885, 0.886: flat by 4
     lr: float = 3e-4  # the pretrained blocks; a new head starts from nothing and takes head_lr
     head_lr: float = 1e-3
