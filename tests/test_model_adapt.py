@@ -81,6 +81,11 @@ def test_train_on_adapted_features_and_predict(tiny, adapted, tmp_path, mtcm_cli
     assert torch.allclose(torch.from_numpy(enc.target_features([crop])[0].astype("float32")),
                           torch.from_numpy(feats["target"][key].astype("float32")), atol=1e-2)
     assert mtcm_cli("eval", str(run / "best.pt"), str(tiny), "--quiet").code == 0
+    from model.predictor import Predictor
+    robot = Predictor.from_checkpoint(run / "best.pt")
+    assert robot.vision.weights == str(adapted)
+    assert torch.equal(robot.vision.net.state_dict()["_conv_head.weight"],
+                       enc.net.state_dict()["_conv_head.weight"])
 
 
 def test_bad_input_is_named(tiny, tmp_path, mtcm_cli):
