@@ -129,7 +129,7 @@ class TrainConfig:
 @dataclass(frozen=True)
 class AdaptConfig:
     """model.adapt: fine-tuning the vision encoder on a dataset's object labels."""
-    epochs: int = 4  # ds1000, seed 0, val category by epoch 0.831, 0.872, 0.885, 0.886: flat by 4
+    epochs: int = 4  # ds1000, seed 0, val category by epoch 0.842, 0.870, 0.892, 0.888: flat by 4
     lr: float = 3e-4  # the pretrained blocks; a new head starts from nothing and takes head_lr
     head_lr: float = 1e-3
     batch_size: int = 64
