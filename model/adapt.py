@@ -95,6 +95,7 @@ def adapt_vision(roots, out: str | Path, cfg: AdaptConfig = AdaptConfig(),
     write the state dict to ``out`` and a report beside it (``out`` + ".json")."""
     from .encoders import VisionEncoder
     out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)  # before minutes of work, not after
     adapter = Adapter(VisionEncoder("efficientnet-lite0", weights))
     data = {"train": ([], []), "val": ([], [])}
     batch = []
@@ -141,7 +142,7 @@ def adapt_vision(roots, out: str | Path, cfg: AdaptConfig = AdaptConfig(),
         adapter.net.train()
         order = torch.randperm(len(X), generator=gen)
         flips = torch.rand(len(X), generator=gen) < (0.5 if cfg.flip else 0.0)
-        total = 0.0
+        summed = 0.0
         for i in tqdm(range(0, len(X), cfg.batch_size), desc=f"adapt {epoch + 1}/{cfg.epochs}",
                       disable=not progress, leave=False):
             b = order[i:i + cfg.batch_size]
@@ -153,8 +154,8 @@ def adapt_vision(roots, out: str | Path, cfg: AdaptConfig = AdaptConfig(),
             opt.zero_grad()
             loss.backward()
             opt.step()
-            total += loss.item() * len(b)
-        row = {"epoch": epoch + 1, "loss": total / len(X)}
+            summed += loss.item() * len(b)
+        row = {"epoch": epoch + 1, "loss": summed / len(X)}
         if "val" in tensors:
             row.update({f"val_{a}": acc for a, acc in score(adapter, heads, *tensors["val"]).items()})
         history.append(row)

@@ -16,7 +16,7 @@ from model.train import load_checkpoint
 
 @pytest.fixture(scope="module")
 def adapted(tiny, tmp_path_factory):
-    out = tmp_path_factory.mktemp("adapt") / "lite0.pth"
+    out = tmp_path_factory.mktemp("adapt") / "new" / "lite0.pth"  # a folder to make
     assert mtcm(["adapt-vision", str(tiny), "--out", str(out), "--epochs", "3", "--quiet"]) == 0
     return out
 
