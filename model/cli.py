@@ -107,18 +107,6 @@ def _adapt(args) -> int:
     return 0
 
 
-def _positive_float(what: str):
-    def parse(text: str) -> float:
-        try:
-            x = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}")
-        if not x > 0:
-            raise argparse.ArgumentTypeError(f"{what} must be positive, got {text}")
-        return x
-    return parse
-
-
 def _betas(text: str) -> tuple[float, float]:
     try:
         b1, b2 = (float(x) for x in text.split(","))
@@ -129,17 +117,26 @@ def _betas(text: str) -> tuple[float, float]:
     return b1, b2
 
 
-def _at_least_one(what: str):
-    """An argument type for a whole number >= 1; ``what`` names it in the error."""
-    def parse(text: str) -> int:
+def _checked(what: str, cast, kind: str, ok, need: str):
+    """An argument type: ``cast`` the text, then ``ok`` it; ``what`` names it in the error."""
+    def parse(text: str):
         try:
-            n = int(text)
+            value = cast(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}")
-        if n < 1:
-            raise argparse.ArgumentTypeError(f"{what} must be at least 1, got {n}")
-        return n
+            raise argparse.ArgumentTypeError(f"expected {kind}, got {text!r}")
+        if not ok(value):
+            raise argparse.ArgumentTypeError(f"{what} must {need}, got {text}")
+        return value
     return parse
+
+
+def _at_least_one(what: str):
+    """A whole number >= 1."""
+    return _checked(what, int, "a whole number", lambda n: n >= 1, "be at least 1")
+
+
+def _positive_float(what: str):
+    return _checked(what, float, "a number", lambda x: x > 0, "be positive")
 
 
 def _model_options(p: argparse.ArgumentParser) -> None:
