@@ -24,9 +24,13 @@ PAPER_ORDER = ("mtcm", "lab", "lab+tab", "full")
 
 def plan(variants, seeds, delta_cs) -> list[tuple[str, int, int]]:
     """(variant, seed, delta_c) of every run: each variant at the main delta_c (50 when swept),
-    plus ``full`` at every other delta_c for Table II when more than one is given."""
+    plus ``full`` at every other delta_c for Table II when more than one is given.
+
+    Seed by seed, every variant of a seed before the next seed: a protocol stopped part way
+    (its tables are written after every run) then compares all variants over the seeds it
+    reached, rather than holding five seeds of the first variants and none of the last."""
     main = 50 if 50 in delta_cs else delta_cs[0]
-    combos = [(v, s, main) for v in variants for s in seeds]
+    combos = [(v, s, main) for s in seeds for v in variants]
     if len(delta_cs) > 1:
         combos += [("full", s, dc) for dc in delta_cs for s in seeds
                    if ("full", s, dc) not in combos]

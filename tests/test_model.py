@@ -300,8 +300,8 @@ def test_experiment_writes_paper_style_tables(tiny, tmp_path):
 
 def test_experiment_plan():
     from model.experiment import plan
-    assert plan(("lab", "lab+tab"), (0, 1), (50,)) == [("lab", 0, 50), ("lab", 1, 50),
-                                                      ("lab+tab", 0, 50), ("lab+tab", 1, 50)]
+    assert plan(("lab", "lab+tab"), (0, 1), (50,)) == [("lab", 0, 50), ("lab+tab", 0, 50),
+                                                      ("lab", 1, 50), ("lab+tab", 1, 50)]
     assert plan(("mtcm", "full"), (0,), (0, 50)) == [("mtcm", 0, 50), ("full", 0, 50),
                                                      ("full", 0, 0)]
     assert plan(("mtcm",), (0,), (25, 75)) == [("mtcm", 0, 25), ("full", 0, 25), ("full", 0, 75)]
