@@ -206,4 +206,30 @@ def write_tables(rows: list[dict], chance: dict, ceiling: dict, out: Path) -> No
         if xs:
             ticks = " | ".join("✓" if on else "" for on in branches[v])
             lines.append(f"| {ticks} | {_mean_sd(xs)} |")
+    lines += _ablation_tests(by_variant)
     (out / "tables.md").write_text("\n".join(lines) + "\n")
+
+
+# Each branch the paper's Table III adds, and the whole model against none of them.
+STEPS = (("lab", "mtcm"), ("lab+tab", "lab"), ("full", "lab+tab"), ("full", "mtcm"))
+
+
+def _ablation_tests(by_variant: dict[str, list[float]]) -> list[str]:
+    """Whether each step of Table III is more than seed noise: Welch's t over the runs' test
+    top-1 (unequal variances, as the study's human-versus-model tests; two-sided), the steps
+    with at least two runs on both sides."""
+    from scipy.stats import ttest_ind
+    names = {"mtcm": "MTCM", "lab": "LAB", "lab+tab": "LAB + TAB", "full": "MTCM-AB"}
+    rows = []
+    for a, b in STEPS:
+        x, y = by_variant.get(a, []), by_variant.get(b, [])
+        if len(x) < 2 or len(y) < 2:
+            continue
+        t = ttest_ind([100 * v for v in x], [100 * v for v in y], equal_var=False)
+        diff = 100 * (statistics.mean(x) - statistics.mean(y))
+        rows.append(f"| {names[a]} − {names[b]} | {diff:+.2f} | {t.statistic:.2f} | "
+                    f"{t.df:.1f} | {t.pvalue:.3f} |")
+    if not rows:
+        return []
+    return ["", "# Table III, tested: each step against seed noise (Welch's t, two-sided)", "",
+            "| step | Δ top-1 (points) | t | df | p |", "|---|---|---|---|---|", *rows]

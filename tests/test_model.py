@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import statistics
 
 import pytest
 import torch
@@ -288,6 +289,7 @@ def test_experiment_writes_paper_style_tables(tiny, tmp_path):
     assert len(rows) == 6
     md = (out / "tables.md").read_text()
     assert "random choice" in md and "Table II" in md and "| 0 |" in md and "±" in md
+    assert "| MTCM-AB − MTCM | " in md  # Table III's steps tested (two seeds a variant)
     assert "top-1 boxes" in md and all(0 <= float(r["top1_boxes"]) <= 1 for r in rows)
     n = [s for s in Dataset(tiny).instructions() if s["split"] == "test"]
     assert all(int(r["n"]) == len(n) for r in rows)
@@ -296,6 +298,26 @@ def test_experiment_writes_paper_style_tables(tiny, tmp_path):
     chance = sum(1 / len(scenes[s["scene_id"]]["objects"]) for s in n) / len(n)
     assert f"| resolver oracle (ceiling) | exact | {100 * oracle:.1f} |" in md
     assert f"| random choice | exact | {100 * chance:.1f} |" in md
+
+
+def test_experiment_tests_each_ablation_step_against_seed_noise(tmp_path):
+    from scipy.stats import t as t_dist
+    from model.experiment import write_tables
+    top1 = {"mtcm": [0.60, 0.62, 0.61], "lab": [0.66, 0.65, 0.69], "lab+tab": [0.64],
+            "full": [0.70, 0.72, 0.71]}
+    rows = [{"variant": v, "seed": i, "delta_c": 50, "n": 100, "top1": x, "source": 0.9}
+            for v, xs in top1.items() for i, x in enumerate(xs)]
+    write_tables(rows, {"all": 0.1}, {}, tmp_path)
+    md = (tmp_path / "tables.md").read_text()
+    # Welch by hand, in points: t = (m1 - m2) / sqrt(s1²/n1 + s2²/n2), Welch–Satterthwaite df.
+    a, b = [100 * x for x in top1["lab"]], [100 * x for x in top1["mtcm"]]
+    va, vb = statistics.variance(a) / 3, statistics.variance(b) / 3
+    t = (statistics.mean(a) - statistics.mean(b)) / (va + vb) ** 0.5
+    df = (va + vb) ** 2 / (va ** 2 / 2 + vb ** 2 / 2)
+    p = 2 * t_dist.sf(abs(t), df)
+    assert f"| LAB − MTCM | +5.67 | {t:.2f} | {df:.1f} | {p:.3f} |" in md
+    assert "| MTCM-AB − MTCM | +10.00 |" in md
+    assert "LAB + TAB − LAB" not in md and "MTCM-AB − LAB + TAB" not in md  # one run only
 
 
 def test_experiment_plan():
