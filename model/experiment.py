@@ -225,8 +225,11 @@ def _ablation_tests(by_variant: dict[str, list[float]]) -> list[str]:
         x, y = by_variant.get(a, []), by_variant.get(b, [])
         if len(x) < 2 or len(y) < 2:
             continue
-        t = ttest_ind([100 * v for v in x], [100 * v for v in y], equal_var=False)
         diff = 100 * (statistics.mean(x) - statistics.mean(y))
+        if len(set(x)) == 1 and len(set(y)) == 1:  # no spread on either side: t is undefined
+            rows.append(f"| {names[a]} − {names[b]} | {diff:+.2f} | – | – | – |")
+            continue
+        t = ttest_ind([100 * v for v in x], [100 * v for v in y], equal_var=False)
         rows.append(f"| {names[a]} − {names[b]} | {diff:+.2f} | {t.statistic:.2f} | "
                     f"{t.df:.1f} | {t.pvalue:.3f} |")
     if not rows:

@@ -318,6 +318,9 @@ def test_experiment_tests_each_ablation_step_against_seed_noise(tmp_path):
     assert f"| LAB − MTCM | +5.67 | {t:.2f} | {df:.1f} | {p:.3f} |" in md
     assert "| MTCM-AB − MTCM | +10.00 |" in md
     assert "LAB + TAB − LAB" not in md and "MTCM-AB − LAB + TAB" not in md  # one run only
+    same = [{**r, "top1": 0.5} for r in rows if r["variant"] in ("mtcm", "full")]
+    write_tables(same, {"all": 0.1}, {}, tmp_path)
+    assert "| MTCM-AB − MTCM | +0.00 | – | – | – |" in (tmp_path / "tables.md").read_text()
 
 
 def test_experiment_plan():
