@@ -230,8 +230,9 @@ def _ablation_tests(by_variant: dict[str, list[float]]) -> list[str]:
             rows.append(f"| {names[a]} − {names[b]} | {diff:+.2f} | – | – | – |")
             continue
         t = ttest_ind([100 * v for v in x], [100 * v for v in y], equal_var=False)
+        p = f"{t.pvalue:.3f}" if t.pvalue >= 0.001 else "< 0.001"
         rows.append(f"| {names[a]} − {names[b]} | {diff:+.2f} | {t.statistic:.2f} | "
-                    f"{t.df:.1f} | {t.pvalue:.3f} |")
+                    f"{t.df:.1f} | {p} |")
     if not rows:
         return []
     return ["", "# Table III, tested: each step against seed noise (Welch's t, two-sided)", "",

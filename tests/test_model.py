@@ -316,7 +316,9 @@ def test_experiment_tests_each_ablation_step_against_seed_noise(tmp_path):
     df = (va + vb) ** 2 / (va ** 2 / 2 + vb ** 2 / 2)
     p = 2 * t_dist.sf(abs(t), df)
     assert f"| LAB − MTCM | +5.67 | {t:.2f} | {df:.1f} | {p:.3f} |" in md
-    assert "| MTCM-AB − MTCM | +10.00 |" in md
+    full_mtcm = next(line for line in md.splitlines() if line.startswith("| MTCM-AB − MTCM |"))
+    assert full_mtcm.startswith("| MTCM-AB − MTCM | +10.00 | 12.25 | 4.0 |")  # t = 10 / √(2/3)
+    assert full_mtcm.endswith("| < 0.001 |")  # 2 · t.sf(12.25, 4) = 0.00025
     assert "LAB + TAB − LAB" not in md and "MTCM-AB − LAB + TAB" not in md  # one run only
     same = [{**r, "top1": 0.5} for r in rows if r["variant"] in ("mtcm", "full")]
     write_tables(same, {"all": 0.1}, {}, tmp_path)
