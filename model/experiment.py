@@ -6,6 +6,7 @@ The random baseline is the exact expected top-1 of a uniform pick: the mean of 1
 from __future__ import annotations
 
 import csv
+import math
 import multiprocessing
 import os
 import statistics
@@ -216,23 +217,24 @@ STEPS = (("lab", "mtcm"), ("lab+tab", "lab"), ("full", "lab+tab"), ("full", "mtc
 
 def _ablation_tests(by_variant: dict[str, list[float]]) -> list[str]:
     """Whether each step of Table III is more than seed noise: Welch's t over the runs' test
-    top-1 (unequal variances, as the study's human-versus-model tests; two-sided), the steps
-    with at least two runs on both sides."""
-    from scipy.stats import ttest_ind
+    top-1 (the study's own test, ``study.stats.welch``; two-sided), the steps with at least two
+    runs on both sides."""
+    from study.stats import welch
     names = {"mtcm": "MTCM", "lab": "LAB", "lab+tab": "LAB + TAB", "full": "MTCM-AB"}
     rows = []
     for a, b in STEPS:
-        x, y = by_variant.get(a, []), by_variant.get(b, [])
+        x, y = ([100 * v for v in by_variant.get(k, [])] for k in (a, b))  # in points
         if len(x) < 2 or len(y) < 2:
             continue
-        diff = 100 * (statistics.mean(x) - statistics.mean(y))
-        if len(set(x)) == 1 and len(set(y)) == 1:  # no spread on either side: t is undefined
+        diff = statistics.mean(x) - statistics.mean(y)
+        w = welch(statistics.mean(x), statistics.stdev(x), len(x),
+                  statistics.mean(y), statistics.stdev(y), len(y)).iloc[0]
+        if math.isnan(w["t"]):  # no spread on either side: t is undefined
             rows.append(f"| {names[a]} − {names[b]} | {diff:+.2f} | – | – | – |")
             continue
-        t = ttest_ind([100 * v for v in x], [100 * v for v in y], equal_var=False)
-        p = f"{t.pvalue:.3f}" if t.pvalue >= 0.001 else "< 0.001"
-        rows.append(f"| {names[a]} − {names[b]} | {diff:+.2f} | {t.statistic:.2f} | "
-                    f"{t.df:.1f} | {p} |")
+        p = f"{w['p']:.3f}" if w["p"] >= 0.001 else "< 0.001"
+        rows.append(f"| {names[a]} − {names[b]} | {diff:+.2f} | {w['t']:.2f} | "
+                    f"{w['df']:.1f} | {p} |")
     if not rows:
         return []
     return ["", "# Table III, tested: each step against seed noise (Welch's t, two-sided)", "",
