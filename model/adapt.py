@@ -9,9 +9,10 @@ object crops, and the result is written as an ordinary state dict.  Trained with
 (``mtcm train --vision-weights FILE``), the encoder is frozen again like any other: its
 features are cached under a key of the file's content.
 
-Blocks up to ``VisionEncoder.context_block`` stay as they are, so that nCAB's context map keeps
-its meaning and the crops go through them once (their output is computed before the first
-epoch, and each epoch runs the rest of the network only).
+Blocks up to ``VisionEncoder.context_block`` stay as they are by default, so that nCAB's context
+map keeps its meaning; ``AdaptConfig.from_block`` moves the cut lower, and the context map (the
+context block's output) is then adapted too.  The crops go through the frozen blocks once (their
+output is computed before the first epoch, and each epoch runs the rest of the network only).
 """
 from __future__ import annotations
 
@@ -60,14 +61,19 @@ def labelled_crops(roots, splits=("train", "val")):
 
 
 class Adapter:
-    """The backbone cut at the context block: ``stem`` (frozen, run once per crop) and
-    ``rest`` (fine-tuned), whose pooled output is what ``target_features`` pools."""
+    """The backbone cut before block ``cut`` (default: the one after the context block):
+    ``stem`` (frozen, run once per crop) and ``rest`` (fine-tuned), whose pooled output is what
+    ``target_features`` pools."""
 
-    def __init__(self, encoder):
+    def __init__(self, encoder, cut: int | None = None):
         if encoder.backbone != "efficientnet-lite0":
             raise ValueError("adapt-vision fine-tunes EfficientNet-Lite0 only, "
                              f"not {encoder.backbone}")
-        self.enc, self.net, self.cut = encoder, encoder.net, encoder.context_block + 1
+        self.enc, self.net = encoder, encoder.net
+        self.cut = encoder.context_block + 1 if cut is None else cut
+        if not 1 <= self.cut < len(self.net._blocks):
+            raise ValueError(f"the first fine-tuned block must lie in 1..{len(self.net._blocks) - 1}"
+                             f" (EfficientNet-Lite0 has {len(self.net._blocks)}), got {self.cut}")
 
     @torch.no_grad()
     def stem(self, crops) -> torch.Tensor:
@@ -75,7 +81,7 @@ class Adapter:
         h = n._swish(n._bn0(n._conv_stem(self.enc._tensor(crops, self.enc.target_px, True))))
         for block in n._blocks[: self.cut]:
             h = block(h)
-        return h  # (N, 112, 10, 10) for 160 px crops
+        return h  # (N, 112, 10, 10) for 160 px crops at the default cut
 
     def rest(self, h: torch.Tensor) -> torch.Tensor:
         n = self.net
@@ -96,7 +102,7 @@ def adapt_vision(roots, out: str | Path, cfg: AdaptConfig = AdaptConfig(),
     from .encoders import VisionEncoder
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)  # before minutes of work, not after
-    adapter = Adapter(VisionEncoder("efficientnet-lite0", weights))
+    adapter = Adapter(VisionEncoder("efficientnet-lite0", weights), cfg.from_block)
     data = {"train": ([], []), "val": ([], [])}
     batch = []
 

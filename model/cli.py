@@ -95,7 +95,7 @@ def _adapt(args) -> int:
     from .adapt import adapt_vision
     from .config import AdaptConfig
     cfg = AdaptConfig(epochs=args.epochs, lr=args.lr, batch_size=args.batch_size,
-                      seed=args.seed, flip=args.flip)
+                      seed=args.seed, flip=args.flip, from_block=args.from_block)
     report = adapt_vision(args.datasets, args.out, cfg, args.vision_weights,
                           progress=not args.quiet)
     last = report["history"][-1]
@@ -266,6 +266,10 @@ def parser() -> argparse.ArgumentParser:
                    dest="batch_size")
     p.add_argument("--no-flip", action="store_false", dest="flip",
                    help="no mirrored crops")
+    p.add_argument("--from-block", type=_at_least_one("--from-block"), default=None,
+                   dest="from_block", metavar="N",
+                   help="first block to fine-tune (default: 11, the one after nCAB's context "
+                   "block 10; 10 or lower adapts the context map too)")
     p.add_argument("--vision-weights", default=None, dest="vision_weights", metavar="FILE",
                    help="start from this EfficientNet-Lite0 state dict (default: ImageNet's)")
     p.add_argument("--quiet", action="store_true")

@@ -135,9 +135,14 @@ class AdaptConfig:
     batch_size: int = 64
     seed: int = 0
     flip: bool = True  # mirror half of each batch (on the block's map): objects lie any way round
+    from_block: int | None = None  # the first block fine-tuned; None = the one after the
+    # context block (11 of Lite0's 16), so nCAB's context map keeps ImageNet's meaning.  A
+    # lower block adapts the context map too (model.adapt.Adapter)
 
     def __post_init__(self):
         if self.epochs < 1 or self.batch_size < 1:
             raise ValueError("epochs and batch_size must be at least 1")
+        if self.from_block is not None and self.from_block < 1:
+            raise ValueError(f"from_block must be at least 1, got {self.from_block}")
         if self.lr <= 0 or self.head_lr <= 0:
             raise ValueError("lr and head_lr must be positive")

@@ -33,6 +33,28 @@ def test_only_the_blocks_after_the_context_block_change(adapted):
     assert any(k.startswith("_conv_head") for k in changed)
 
 
+def test_from_block_adapts_the_context_map_too(tiny, adapted, tmp_path, mtcm_cli):
+    """--from-block 9: blocks 9 and 10 (the context block) change, block 8 does not, and the
+    context features follow the new map, while the default cut leaves them as ImageNet's."""
+    out = tmp_path / "low.pth"
+    r = mtcm_cli("adapt-vision", str(tiny), "--out", str(out), "--epochs", "1",
+                 "--from-block", "9", "--quiet")
+    assert r.code == 0, r.err
+    base = VisionEncoder().net.state_dict()
+    low = torch.load(out, weights_only=True)
+    changed = {k for k in base if not torch.equal(base[k], low[k])}
+    assert any(k.startswith("_blocks.9.") for k in changed)
+    assert any(k.startswith("_blocks.10.") for k in changed)
+    assert not any(k.startswith(("_blocks.8.", "_conv_stem", "_bn0")) for k in changed)
+    assert json.loads(out.with_name(out.name + ".json").read_text())["config"]["from_block"] == 9
+    crops = [crop for _, crop in FeatureStore(tiny, progress=False)._crops(None)][:4]
+    maps = {name: VisionEncoder("efficientnet-lite0", w).context_features(crops)
+            for name, w in (("imagenet", None), ("default", str(adapted)), ("low", str(out)))}
+    assert torch.equal(torch.as_tensor(maps["imagenet"]), torch.as_tensor(maps["default"]))
+    assert not torch.allclose(torch.as_tensor(maps["imagenet"]).float(),
+                              torch.as_tensor(maps["low"]).float())
+
+
 def test_report_names_what_it_learned(adapted):
     report = json.loads(adapted.with_name(adapted.name + ".json").read_text())
     losses = [row["loss"] for row in report["history"]]
@@ -93,6 +115,9 @@ def test_bad_input_is_named(tiny, tmp_path, mtcm_cli):
     assert r.code == 2 and "--epochs must be at least 1" in r.err
     r = mtcm_cli("adapt-vision", str(tiny), "--out", str(tmp_path / "w.pth"), "--lr", "-1")
     assert r.code == 2 and "--lr must be positive" in r.err
+    r = mtcm_cli("adapt-vision", str(tiny), "--out", str(tmp_path / "w.pth"), "--from-block", "16")
+    assert r.code == 2 and "1..15" in r.err and "got 16" in r.err
+    assert not (tmp_path / "w.pth").exists()
     r = mtcm_cli("adapt-vision", str(tmp_path / "nope"), "--out", str(tmp_path / "w.pth"))
     assert r.code == 2 and "does not exist" in r.err
     r = mtcm_cli("train", str(tiny), "--out", str(tmp_path / "r"), "--vision-weights",
