@@ -7,7 +7,8 @@ objects of ds1000's val scenes and the colour of 85 %; on the adapted encoder's,
 colour, so the blocks after the context block are fine-tuned to name both on the train split's
 object crops, and the result is written as an ordinary state dict.  Trained with it
 (``mtcm train --vision-weights FILE``), the encoder is frozen again like any other: its
-features are cached under a key of the file's content.
+target features are cached under a key of the file's content, its context features under one
+of the blocks up to the context block (features.FeatureStore._context_id).
 
 Blocks up to ``VisionEncoder.context_block`` stay as they are by default, so that nCAB's context
 map keeps its meaning; ``AdaptConfig.from_block`` moves the cut lower, and the context map (the

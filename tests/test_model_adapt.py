@@ -83,10 +83,16 @@ def test_features_are_keyed_by_the_weights_content(tiny, adapted, tmp_path):
     torch.save(sd, twin.with_name(twin.name + ".tmp"))  # as adapt_vision writes it
     twin.with_name(twin.name + ".tmp").replace(twin)
     assert twin.stat().st_size == adapted.stat().st_size
+    low = tmp_path / "low.pth"  # as if adapted from block 10: the context map changes
+    sd["_blocks.10._bn2.running_mean"] = sd["_blocks.10._bn2.running_mean"] + 1.0
+    torch.save(sd, low)
     keys = [FeatureStore(tiny, vision_weights=w, progress=False).keys()
-            for w in (None, str(adapted), str(twin))]
-    assert len({k["target"] for k in keys}) == 3 and len({k["context"] for k in keys}) == 3
+            for w in (None, str(adapted), str(twin), str(low))]
+    assert len({k["target"] for k in keys}) == 4
     assert len({k["text"] for k in keys}) == 1  # the instructions' features stay shared
+    # The default cut leaves the stem and blocks 0-10 as they were: ImageNet's context cache
+    # serves, and only a change below the cut invalidates it.
+    assert keys[0]["context"] == keys[1]["context"] == keys[2]["context"] != keys[3]["context"]
 
 
 def test_train_on_adapted_features_and_predict(tiny, adapted, tmp_path, mtcm_cli):
