@@ -142,7 +142,5 @@ class AdaptConfig:
     def __post_init__(self):
         if self.epochs < 1 or self.batch_size < 1:
             raise ValueError("epochs and batch_size must be at least 1")
-        if self.from_block is not None and self.from_block < 1:
-            raise ValueError(f"from_block must be at least 1, got {self.from_block}")
         if self.lr <= 0 or self.head_lr <= 0:
             raise ValueError("lr and head_lr must be positive")

@@ -119,6 +119,14 @@ class VisionEncoder:
         colour = np.stack([colour_histogram(c) for c in crops])  # (N, 64)
         return np.concatenate([h.mean(dim=(2, 3)).numpy(), colour], 1).astype(np.float16)  # (N, D + 64)
 
+    @classmethod
+    def context_weights(cls, state_dict: dict) -> list[str]:
+        """The EfficientNet-Lite0 parameters that ``context_features`` runs through (stem and
+        blocks up to the context block), sorted: what the context cache's key covers."""
+        prefixes = ("_conv_stem.", "_bn0.") + tuple(f"_blocks.{i}."
+                                                    for i in range(cls.context_block + 1))
+        return sorted(k for k in state_dict if k.startswith(prefixes))
+
     @torch.no_grad()
     def context_features(self, crops: list[Image.Image]) -> np.ndarray:
         x = self._tensor(crops, self.context_px)
