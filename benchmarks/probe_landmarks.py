@@ -7,7 +7,14 @@ hold the relation (scene graph, ``data.relation_holds``) above those that do not
 instruction (AUC; 0.5 is chance), and how often the target's logit is the highest among the
 candidates of its category ("among its kind"; beside it, a uniform guess among them).
 
-    python benchmarks/probe_landmarks.py DATASET CHECKPOINT [CHECKPOINT ...]
+    python benchmarks/probe_landmarks.py DATASET CHECKPOINT [CHECKPOINT ...] [--positions]
+
+``--positions`` probes the instructions with a position instead ("the leftmost cup in the
+box") whose target has like objects in its place (the frame without its position fits more
+than the target there; a position the generator added to a lone object is left out): the like
+objects as the landmarks, and as the relation whether the scene graph's ``position_holders``
+would pick the candidate among them and itself (``position_labels``).  These are the labels
+that teaching the landmark relation positions (commit 64e07bb, reverted) trained on.
 
 A checkpoint without a relation head (``--relation-head`` or ``--landmark-relation``) has no
 landmark query; it is named and skipped.
@@ -18,12 +25,36 @@ import argparse
 
 import torch
 
-from model.data import collate, landmarks, relation_holds
+from model.data import Sample, collate, landmarks, relation_holds
 from model.train import encoder_kw, forward, load_checkpoint, load_sets
+from scenegen.language.frames import Frame, resolve
+from scenegen.language.graph import SceneGraph
+
+
+def position_labels(s: Sample) -> tuple[list[bool], list[bool]]:
+    """For a frame with a position: per candidate, is it one of the target's like objects (the
+    objects the frame fits once its position is dropped, in the target's source and surface;
+    the target aside), and would ``position_holders`` pick it among them and itself?"""
+    graph = SceneGraph(s.scene)
+    target = s.scene["objects"][s.target]["object_id"]
+    fits = resolve(Frame.from_dict(s.instruction["frame"]).with_(position=None), graph)
+    like = {i for i in fits if i == target or graph.same_place(i, target)}
+    ids = [o["object_id"] for o in s.scene["objects"]]
+    # The like objects first: "middle" and "corner" measure against the first one's source.
+    holds = [i in graph.position_holders(s.instruction["frame"]["position"],
+                                         [*sorted(like - {i}), i]) for i in ids]
+    return [i in like and i != target for i in ids], holds
+
+
+def wanted(s: Sample, positions: bool) -> bool:
+    if positions:
+        frame = s.instruction.get("frame") or {}
+        return bool(frame.get("position")) and any(position_labels(s)[0])
+    return any(landmarks(s))
 
 
 @torch.no_grad()
-def probe(model, samples, sets) -> dict[str, float]:
+def probe(model, samples, sets, positions: bool = False) -> dict[str, float]:
     found, chance, right, first, guess = [], [], [], [], []
     pairs = [0.0, 0]  # candidate pairs (holds, does not) of one instruction: ordered right, all
     for i in range(0, len(samples), 64):
@@ -34,12 +65,12 @@ def probe(model, samples, sets) -> dict[str, float]:
             idx = torch.nonzero(b["owner"] == n).squeeze(1)
             look = out["landmark_logp"][idx].clone()  # (N,)
             look[s.target] = float("-inf")
-            marked = landmarks(s)
+            marked, holds = position_labels(s) if positions else (landmarks(s), relation_holds(s))
             found.append(marked[int(look.argmax())])
             chance.append(sum(marked) / (len(marked) - 1))
             right.append(int(out["score"][idx].argmax()) == s.target)
             if "relation_logit" in out:
-                logit, holds = out["relation_logit"][idx], relation_holds(s)
+                logit = out["relation_logit"][idx]
                 yes = [float(v) for v, h in zip(logit, holds) if h]
                 no = [float(v) for v, h in zip(logit, holds) if not h]
                 pairs[0] += sum((a > b) + 0.5 * (a == b) for a in yes for b in no)
@@ -59,6 +90,8 @@ def main() -> int:
     ap.add_argument("dataset")
     ap.add_argument("checkpoints", nargs="+")
     ap.add_argument("--split", default="test")
+    ap.add_argument("--positions", action="store_true",
+                    help="probe position instructions with the position labels")
     args = ap.parse_args()
     print(f"{'checkpoint':<50} {'n':>5} {'query on a landmark':>20} {'chance':>7} {'top-1':>6} "
           f"{'relation AUC':>13} {'target first among its kind':>28} {'chance':>7}")
@@ -68,8 +101,8 @@ def main() -> int:
             print(f"{path:<50} no relation head: skipped")
             continue
         sets = load_sets([args.dataset], tcfg.delta_c, False, **encoder_kw(tcfg))
-        samples = [s for s in sets[0].samples(args.split) if any(landmarks(s))]
-        r = probe(model, samples, sets)
+        samples = [s for s in sets[0].samples(args.split) if wanted(s, args.positions)]
+        r = probe(model, samples, sets, args.positions)
         print(f"{path:<50} {r['n']:>5} {r['found']:>20.3f} {r['chance']:>7.3f} {r['top1']:>6.3f} "
               f"{r['auc']:>13.3f} {r['first']:>28.3f} {r['guess']:>7.3f}", flush=True)
     return 0

@@ -51,12 +51,6 @@ class ModelConfig:
     # landmark_attention 1, full, 5 epochs on ds1000: test top-1 73.7, 73.2, 72.4 over seeds
     # 0-2 against 70.7, 70.6, 70.5 (paired p = 0.018), landmarks 66.7 against 54.0 (README).
     # Off by default: it is not in the paper, and it learns only from templated frames
-    position_relation: bool = False  # position frames ("the leftmost cup in the top left box")
-    # teach the landmark relation too: the like objects are the landmarks J_lm shows the query
-    # and J_rel's label is the scene graph's position_holders (data.relation_holds).  Scoring
-    # one candidate at a time, its rank among all objects of its source (x_r) does not say
-    # whether it is the leftmost cup: position was the lowest-scoring tag but negation on
-    # ds1000x6 (LAB, seed 0: 75.0 % of 772).  Needs landmark_relation, off by default as it is
     input_dropout: float = 0.0  # dropout on o_t, o_c and o_l before the perception MLPs
     margin: float = 0.2  # triplet / hinge margin on cosine similarities
     branch_loss: str = "triplet"  # J_l/J_t/J_c form; see loss.MTCMLoss ("embedding", the hinge
@@ -76,9 +70,6 @@ class ModelConfig:
             raise ValueError("landmark_attention supervises a landmark query: it needs "
                              "relation_head (--relation-head) or landmark_relation "
                              "(--landmark-relation)")
-        if self.position_relation and not self.landmark_relation:
-            raise ValueError("position_relation teaches the landmark relation: it needs "
-                             "landmark_relation (--landmark-relation)")
         if self.relation_head and self.landmark_relation:
             raise ValueError("relation_head and landmark_relation are two relation heads: "
                              "choose one")

@@ -81,44 +81,22 @@ def collate_negatives(samples: list[Sample], sets: list["FeatureSet"],
     return {"neg_tokens": tokens, "neg_lengths": lengths, "neg_has": torch.tensor(has)}
 
 
-def landmarks(s: Sample, positions: bool = False) -> list[bool]:
+def landmarks(s: Sample) -> list[bool]:
     """Per candidate of s's scene: is it one of the landmarks its instruction's frame names
     (category, and colour where the frame gives one), the target aside?  All False for an
-    instruction without a frame (people's, PFN-PIC's): J_lm then says nothing about it.
-    ``positions``: a frame with a position ("the leftmost cup in the top left box") names the
-    target's like objects (``like_objects``) as its landmarks."""
-    frame = s.instruction.get("frame") or {}
-    if positions and frame.get("position") and not frame.get("relation"):
-        like = like_objects(s)
-        return [i != s.target and o["object_id"] in like
-                for i, o in enumerate(s.scene["objects"])]
-    named = frame.get("landmarks") or []
+    instruction without a frame (people's, PFN-PIC's): J_lm then says nothing about it."""
+    named = (s.instruction.get("frame") or {}).get("landmarks") or []
     return [i != s.target and any(o["category"] == m["category"]
                                   and m.get("color", o["color"]) == o["color"] for m in named)
             for i, o in enumerate(s.scene["objects"])]
 
 
-def like_objects(s: Sample) -> set[str]:
-    """The objects s's frame fits once its position is dropped, in the target's place (source
-    and surface, where the resolver applies a position): "the cups in the top left box",
-    among which the position picks the target out."""
-    from scenegen.language.frames import Frame, resolve
-    from scenegen.language.graph import SceneGraph
-    graph = SceneGraph(s.scene)
-    fits = resolve(Frame.from_dict(s.instruction["frame"]).with_(position=None), graph)
-    target = s.scene["objects"][s.target]["object_id"]
-    return {i for i in fits if i == target or graph.same_place(i, target)}
-
-
-def relation_holds(s: Sample, positions: bool = False) -> list[bool] | None:
+def relation_holds(s: Sample) -> list[bool] | None:
     """Per candidate of s's scene: does it stand in the relation its instruction's frame names
     to one of the frame's landmarks, by the scene graph's own predicate (what the generator
     meant by "left of")?  Every candidate holds for a frame without a relation, so J_rel
     teaches the landmark relation to rank nothing there; None without a frame (people's,
-    PFN-PIC's): J_rel says nothing about it.
-    ``positions``: a position is a relation to the target's like objects too: a candidate
-    holds "leftmost" if the scene graph's ``position_holders`` would pick it among them and
-    itself, wherever it lies (so that the label follows the geometry the relation sees)."""
+    PFN-PIC's): J_rel says nothing about it."""
     from scenegen.language.frames import Ref, resolve_ref
     from scenegen.language.graph import SceneGraph
     frame = s.instruction.get("frame")
@@ -126,11 +104,6 @@ def relation_holds(s: Sample, positions: bool = False) -> list[bool] | None:
         return None
     ids = [o["object_id"] for o in s.scene["objects"]]
     rel = frame.get("relation")
-    if positions and frame.get("position") and not rel:
-        graph, like = SceneGraph(s.scene), like_objects(s)
-        # The like objects first: "middle" and "corner" measure against the first's source.
-        return [i in graph.position_holders(frame["position"], [*sorted(like - {i}), i])
-                for i in ids]
     if not rel:
         return [True] * len(ids)
     graph = SceneGraph(s.scene)
@@ -140,16 +113,14 @@ def relation_holds(s: Sample, positions: bool = False) -> list[bool] | None:
     return [any(graph.relation(rel, i, m) for m in marks[0]) for i in ids]
 
 
-def collate(samples: list[Sample], sets: list[FeatureSet],
-            positions: bool = False) -> dict[str, torch.Tensor]:
-    """``positions``: position frames teach the landmark relation (``relation_holds``)."""
+def collate(samples: list[Sample], sets: list[FeatureSet]) -> dict[str, torch.Tensor]:
     texts = [sets[s.dataset].feats["text"][s.instruction["instruction_id"]] for s in samples]
     tokens, lengths = _tokens(texts)
     f_t, f_c, x_r, owner, slots, marks, holds, known = [], [], [], [], [], [], [], []
     for b, s in enumerate(samples):
         fs = sets[s.dataset].feats
-        marks += landmarks(s, positions)
-        h = relation_holds(s, positions)
+        marks += landmarks(s)
+        h = relation_holds(s)
         holds += h or [False] * len(s.scene["objects"])
         known += [h is not None] * len(s.scene["objects"])
         for o in s.scene["objects"]:

@@ -8,7 +8,7 @@ import torch
 import torch.nn.functional as F
 
 from model.config import ModelConfig
-from model.data import Sample, collate, landmarks, like_objects, relation_holds
+from model.data import Sample, collate, relation_holds
 from model.network import build
 from model.relations import LandmarkRelation, padded
 from model.train import forward, mine_negatives, seed_everything
@@ -44,41 +44,6 @@ def test_relation_holds_is_the_scene_graphs_predicate():
                                                                            False, False, False]
     assert relation_holds(Sample(0, {"frame": {"category": "cup"}}, scene, 0, 0)) == [True] * 5
     assert relation_holds(Sample(0, {}, scene, 0, 0)) is None  # no frame: nothing to teach
-
-
-def test_a_position_is_a_relation_to_the_like_objects():
-    """With ``positions``, "the leftmost cup in the top left box" names the other cups there as
-    landmarks, and a candidate holds if it would be the leftmost among them and itself,
-    wherever it lies (o4, in another box, is left of them all); without, nothing changes."""
-    scene = row_scene()
-    frame = {"category": "cup", "position": "leftmost", "source": "tl", "destination": "tr"}
-    s = Sample(0, {"frame": frame}, scene, 0, 0)
-    assert like_objects(s) == {"o0", "o2", "o3"}
-    assert landmarks(s, True) == [False, False, True, True, False]
-    assert relation_holds(s, True) == [True, False, False, False, True]
-    right = Sample(0, {"frame": {**frame, "position": "rightmost"}}, scene, 3, 0)
-    assert landmarks(right, True) == [True, False, True, False, False]
-    assert relation_holds(right, True) == [False, False, False, True, False]
-    assert landmarks(s) == [False] * 5 and relation_holds(s) == [True] * 5
-
-
-def test_every_templated_position_holds_for_its_target_alone_among_its_like(sets):
-    """On a generated dataset: the target holds its position, and among its like objects
-    exactly those the generator's resolver picks; and collate carries these labels."""
-    seen = []
-    for s in sets[0].samples(None):
-        frame = s.instruction["frame"]
-        if not frame.get("position"):
-            continue
-        holds, like = relation_holds(s, True), like_objects(s)
-        fits = resolve(Frame.from_dict(frame), SceneGraph(s.scene))
-        assert holds[s.target], s.instruction["text"]
-        assert {o["object_id"] for o, h in zip(s.scene["objects"], holds) if h} & like == fits
-        seen.append(s)
-    assert seen
-    batch = collate(seen[:6], sets, positions=True)  # what training's J_lm and J_rel see
-    assert batch["landmark"].tolist() == sum((landmarks(s, True) for s in seen[:6]), [])
-    assert batch["holds"].tolist() == sum((relation_holds(s, True) for s in seen[:6]), [])
 
 
 def test_every_templated_target_holds_its_relation(sets):
