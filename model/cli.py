@@ -165,6 +165,10 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--landmark-relation", type=float, default=mdef.landmark_relation,
                    dest="landmark_relation", help="weight of J_rel: adds the landmark relation "
                    "(model/relations.py), taught by templated frames; 0 = off")
+    p.add_argument("--negation-relation", action=argparse.BooleanOptionalAction,
+                   default=mdef.negation_relation, dest="negation_relation",
+                   help="negation frames (\"not black\") teach the landmark relation too "
+                   "(model/config.py; needs --landmark-relation)")
     p.add_argument("--language-source", type=float, default=mdef.language_source,
                    dest="language_source", help="weight of J_lsrc, the source from the "
                    "instruction alone (model/loss.py); 0 = the paper's five terms")
@@ -190,7 +194,8 @@ def _model_kw(args) -> tuple[dict, dict]:
              "branch_loss": args.branch_loss, "relation_head": args.relation_head,
              "negative_k": args.negative_k, "language_source": args.language_source,
              "landmark_attention": args.landmark_attention,
-             "landmark_relation": args.landmark_relation, **widths},
+             "landmark_relation": args.landmark_relation,
+             "negation_relation": args.negation_relation, **widths},
             {"lr": args.lr, "betas": args.betas, "weight_decay": args.weight_decay,
              "lr_schedule": args.lr_schedule,
              "text_encoder": args.text_encoder, "backbone": args.backbone,

@@ -51,6 +51,12 @@ class ModelConfig:
     # landmark_attention 1, full, 5 epochs on ds1000: test top-1 73.7, 73.2, 72.4 over seeds
     # 0-2 against 70.7, 70.6, 70.5 (paired p = 0.018), landmarks 66.7 against 54.0 (README).
     # Off by default: it is not in the paper, and it learns only from templated frames
+    negation_relation: bool = False  # negation frames ("the lego brick that is not black")
+    # teach the landmark relation too: the objects of the kind with the excluded colour are
+    # J_lm's landmarks, and J_rel's label is "is not one of them"; the relation then also sees
+    # the candidate's own cosine to the landmark query (relations.LandmarkRelation.self_match).
+    # Negation was the lowest-scoring tag (ds1000x6, LAB, seed 0: 61.0 % of 326, most errors
+    # choosing an object of the excluded colour).  Needs landmark_relation; off by default
     input_dropout: float = 0.0  # dropout on o_t, o_c and o_l before the perception MLPs
     margin: float = 0.2  # triplet / hinge margin on cosine similarities
     branch_loss: str = "triplet"  # J_l/J_t/J_c form; see loss.MTCMLoss ("embedding", the hinge
@@ -70,6 +76,9 @@ class ModelConfig:
             raise ValueError("landmark_attention supervises a landmark query: it needs "
                              "relation_head (--relation-head) or landmark_relation "
                              "(--landmark-relation)")
+        if self.negation_relation and not self.landmark_relation:
+            raise ValueError("negation_relation teaches the landmark relation: it needs "
+                             "landmark_relation (--landmark-relation)")
         if self.relation_head and self.landmark_relation:
             raise ValueError("relation_head and landmark_relation are two relation heads: "
                              "choose one")

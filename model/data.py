@@ -81,22 +81,36 @@ def collate_negatives(samples: list[Sample], sets: list["FeatureSet"],
     return {"neg_tokens": tokens, "neg_lengths": lengths, "neg_has": torch.tensor(has)}
 
 
-def landmarks(s: Sample) -> list[bool]:
+def landmarks(s: Sample, negations: bool = False) -> list[bool]:
     """Per candidate of s's scene: is it one of the landmarks its instruction's frame names
     (category, and colour where the frame gives one), the target aside?  All False for an
-    instruction without a frame (people's, PFN-PIC's): J_lm then says nothing about it."""
-    named = (s.instruction.get("frame") or {}).get("landmarks") or []
+    instruction without a frame (people's, PFN-PIC's): J_lm then says nothing about it.
+    ``negations``: a negation frame without a relation ("the lego brick that is not black")
+    names the objects it excludes (``excluded``) as its landmarks."""
+    frame = s.instruction.get("frame") or {}
+    if negations and frame.get("not_color") and not frame.get("relation"):
+        return excluded(s)
+    named = frame.get("landmarks") or []
     return [i != s.target and any(o["category"] == m["category"]
                                   and m.get("color", o["color"]) == o["color"] for m in named)
             for i, o in enumerate(s.scene["objects"])]
 
 
-def relation_holds(s: Sample) -> list[bool] | None:
+def excluded(s: Sample) -> list[bool]:
+    """Per candidate: is it of the frame's kind in the colour the frame excludes (the black
+    lego bricks of "the lego brick that is not black", wherever they lie)?"""
+    frame = s.instruction["frame"]
+    return [o["category"] == frame["category"] and o["color"] == frame["not_color"]
+            for o in s.scene["objects"]]
+
+
+def relation_holds(s: Sample, negations: bool = False) -> list[bool] | None:
     """Per candidate of s's scene: does it stand in the relation its instruction's frame names
     to one of the frame's landmarks, by the scene graph's own predicate (what the generator
     meant by "left of")?  Every candidate holds for a frame without a relation, so J_rel
     teaches the landmark relation to rank nothing there; None without a frame (people's,
-    PFN-PIC's): J_rel says nothing about it."""
+    PFN-PIC's): J_rel says nothing about it.  ``negations``: a negation frame without a
+    relation is the relation "is not one of the excluded objects" (``excluded``)."""
     from scenegen.language.frames import Ref, resolve_ref
     from scenegen.language.graph import SceneGraph
     frame = s.instruction.get("frame")
@@ -104,6 +118,8 @@ def relation_holds(s: Sample) -> list[bool] | None:
         return None
     ids = [o["object_id"] for o in s.scene["objects"]]
     rel = frame.get("relation")
+    if negations and frame.get("not_color") and not rel:
+        return [not x for x in excluded(s)]
     if not rel:
         return [True] * len(ids)
     graph = SceneGraph(s.scene)
@@ -113,14 +129,16 @@ def relation_holds(s: Sample) -> list[bool] | None:
     return [any(graph.relation(rel, i, m) for m in marks[0]) for i in ids]
 
 
-def collate(samples: list[Sample], sets: list[FeatureSet]) -> dict[str, torch.Tensor]:
+def collate(samples: list[Sample], sets: list[FeatureSet],
+            negations: bool = False) -> dict[str, torch.Tensor]:
+    """``negations``: negation frames teach the landmark relation (``relation_holds``)."""
     texts = [sets[s.dataset].feats["text"][s.instruction["instruction_id"]] for s in samples]
     tokens, lengths = _tokens(texts)
     f_t, f_c, x_r, owner, slots, marks, holds, known = [], [], [], [], [], [], [], []
     for b, s in enumerate(samples):
         fs = sets[s.dataset].feats
-        marks += landmarks(s)
-        h = relation_holds(s)
+        marks += landmarks(s, negations)
+        h = relation_holds(s, negations)
         holds += h or [False] * len(s.scene["objects"])
         known += [h is not None] * len(s.scene["objects"])
         for o in s.scene["objects"]:

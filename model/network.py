@@ -173,7 +173,8 @@ class MTCMAB(nn.Module):
         lang_dim = self.lab.dim if cfg.relation_language == "o_l" else cfg.embed_dim
         self.relation = (RelationHead(cfg.target_dim, cfg.relation_dim, lang_dim)
                          if cfg.relation_head else None)
-        self.landmark_relation = (LandmarkRelation(cfg.text_dim, cfg.embed_dim)
+        self.landmark_relation = (LandmarkRelation(cfg.text_dim, cfg.embed_dim,
+                                                   self_match=cfg.negation_relation)
                                   if cfg.landmark_relation else None)
 
     def language(self, tokens, lengths):

@@ -54,15 +54,19 @@ class LandmarkRelation(nn.Module):
     carry the relation (measured, ds1000, full, 5 epochs: J_rel stayed at 0.35, and the
     logit was positive on 39 % of the candidates of relation frames, where 13 % hold)."""
 
-    def __init__(self, text_dim: int, embed_dim: int, hidden: int = 64):
+    def __init__(self, text_dim: int, embed_dim: int, hidden: int = 64, self_match: bool = False):
         super().__init__()
+        # self_match: the relation also sees how well the candidate itself fits the landmark
+        # query (its cosine), which "the lego that is not black" needs: its "landmark" is the
+        # black lego, and what fails the relation is being it, not standing somewhere.
+        self.self_match = self_match
         self.reader = nn.LSTM(text_dim, hidden, batch_first=True, bidirectional=True)
         self.pool = nn.Linear(2 * hidden, 2)  # per token: weight for the landmark, the relation
         self.query = nn.Sequential(nn.Linear(2 * hidden, hidden * 4), nn.ReLU(),
                                    nn.Linear(hidden * 4, embed_dim))
         # Cosines lie in [-1, 1]; a softmax over them needs a sharper scale to pick one object.
         self.log_scale = nn.Parameter(torch.tensor(2.3))  # e^2.3 = 10
-        self.relation = nn.Sequential(nn.Linear(GEOM + 2 * hidden, hidden), nn.ReLU(),
+        self.relation = nn.Sequential(nn.Linear(GEOM + self_match + 2 * hidden, hidden), nn.ReLU(),
                                       nn.Linear(hidden, hidden), nn.ReLU(),
                                       nn.Linear(hidden, 1))
         self.alpha = nn.Parameter(torch.tensor(-0.43))  # softplus(-0.43) = 0.5
@@ -99,6 +103,8 @@ class LandmarkRelation(nn.Module):
         w = torch.softmax(sim[:, None, :].expand(B, N, N).masked_fill(~other, -1e9), dim=-1)
         w = w * other  # (B, N_i, N_j); a lone candidate attends to nothing
         g = torch.einsum("bij,bijg->big", w, geometry(bp))  # (B, N, G)
+        if self.self_match:  # its own cosine to the query, (B, N, 1)
+            g = torch.cat([g, (sim / self.log_scale.exp()).unsqueeze(-1)], dim=-1)
         logit = self.relation(torch.cat([g[owner, pos], relation[owner]], dim=1)).squeeze(1)
         return logit, look[owner, pos]  # (M,), (M,)
 

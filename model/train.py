@@ -187,7 +187,7 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
                 continue  # batch norm needs two samples in every process
             mine = positions[rank::world]  # this process's share of the global batch
             chunk = [train_s[order[q]] for q in mine]
-            batch = collate(chunk, sets)
+            batch = collate(chunk, sets, cfg.negation_relation)
             seeds = [tcfg.seed * 1_000_003 + epoch * 100_003 + q for q in mine]
             keep, small, pairs, keys = mine_negatives(model, criterion, batch, seeds)
             if criterion.negative_k == "instruction":
@@ -195,7 +195,8 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
             # J_lsrc averages over box samples, which the processes need not share equally:
             # each scales its mean to the global batch's count (loss.MTCMLoss.loss_lsrc).
             boxes = sum(train_s[order[q]].source < len(BOX_SLOTS) for q in positions)
-            named = (sum(any(landmarks(train_s[order[q]])) for q in positions)
+            named = (sum(any(landmarks(train_s[order[q]], cfg.negation_relation))
+                         for q in positions)
                      if cfg.landmark_attention else 0)  # J_lm's samples, likewise
             framed = sum(len(train_s[order[q]].scene["objects"]) for q in positions
                          if train_s[order[q]].instruction.get("frame"))  # J_rel's candidates
