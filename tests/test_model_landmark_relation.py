@@ -8,7 +8,7 @@ import torch
 import torch.nn.functional as F
 
 from model.config import ModelConfig
-from model.data import Sample, collate, relation_holds
+from model.data import Sample, collate, excluded, landmarks, relation_holds
 from model.network import build
 from model.relations import LandmarkRelation, padded
 from model.train import forward, mine_negatives, seed_everything
@@ -44,6 +44,90 @@ def test_relation_holds_is_the_scene_graphs_predicate():
                                                                            False, False, False]
     assert relation_holds(Sample(0, {"frame": {"category": "cup"}}, scene, 0, 0)) == [True] * 5
     assert relation_holds(Sample(0, {}, scene, 0, 0)) is None  # no frame: nothing to teach
+
+
+def test_a_negation_is_the_relation_not_to_be_what_it_excludes():
+    """With ``negations``, "the cup that is not red" names the red cups as landmarks and every
+    other candidate holds; a negation with a relation keeps the relation's labels; without
+    ``negations`` nothing changes."""
+    scene = row_scene()
+    frame = {"category": "cup", "not_color": "red", "destination": "tr"}
+    s = Sample(0, {"frame": frame}, scene, 2, 0)
+    assert excluded(s) == [True, False, False, False, False]
+    assert landmarks(s, True) == [True, False, False, False, False]
+    assert relation_holds(s, True) == [False, True, True, True, True]
+    assert landmarks(s) == [False] * 5 and relation_holds(s) == [True] * 5
+    left = {"category": "cup", "not_color": "black", "relation": "left_of",
+            "landmarks": [{"category": "ball"}]}
+    r = Sample(0, {"frame": left}, scene, 0, 0)
+    assert relation_holds(r, True) == relation_holds(r) == [True] + [False] * 4
+    assert landmarks(r, True) == landmarks(r) == [False, True, False, False, False]
+
+
+def test_every_templated_negation_excludes_what_its_target_is_not(sets):
+    """On a generated dataset: the target holds its negation, the objects of its kind in the
+    excluded colour do not, and collate carries these labels."""
+    seen = []
+    for s in sets[0].samples(None):
+        frame = s.instruction["frame"]
+        if not frame.get("not_color") or frame.get("relation"):
+            continue
+        holds = relation_holds(s, True)
+        assert holds[s.target], s.instruction["text"]
+        assert [not h for h in holds] == [o["category"] == frame["category"] and
+                                          o["color"] == frame["not_color"]
+                                          for o in s.scene["objects"]]
+        seen.append(s)
+    assert seen
+    batch = collate(seen[:6], sets, negations=True)  # what training's J_lm and J_rel see
+    assert batch["landmark"].tolist() == sum((landmarks(s, True) for s in seen[:6]), [])
+    assert batch["holds"].tolist() == sum((relation_holds(s, True) for s in seen[:6]), [])
+
+
+@pytest.mark.parametrize("self_match", [True, False])
+def test_the_own_cosine_lets_the_relation_learn_not_to_be_the_landmark(self_match):
+    """Objects of 4 kinds; the instruction names a kind to exclude (one object of it per
+    image).  What fails is being that object, which no geometry relative to the others shows:
+    with its own cosine to the query the relation learns it, without it the excluded object
+    is missed (the logit says "holds" for nearly every candidate, as most do)."""
+    g = torch.Generator().manual_seed(2)
+    kinds, n, B = 4, 6, 64
+    torch.manual_seed(0)
+    head = LandmarkRelation(text_dim=kinds + 1, embed_dim=kinds, hidden=32, self_match=self_match)
+    _, loss = build(ModelConfig(landmark_relation=1.0, landmark_attention=1.0))
+    opt = torch.optim.Adam(head.parameters(), 3e-3)
+    owner = torch.arange(B).repeat_interleave(n)
+
+    def task():
+        kind = torch.randint(1, kinds, (B, n), generator=g)
+        kind[:, 0] = 0
+        kind = torch.gather(kind, 1, torch.argsort(torch.rand(B, n, generator=g), dim=1))
+        out = kind == 0  # the one object of the excluded kind
+        words = torch.zeros(B, 2, kinds + 1)  # "not", then the excluded kind
+        words[:, 0, kinds] = 1.0
+        words[:, 1, 0] = 1.0
+        box = torch.cat([torch.rand(B, n, 2, generator=g), torch.full((B, n, 2), 0.1)], 2)
+        keys = F.one_hot(kind, kinds).float().reshape(B * n, kinds)
+        return keys, box.reshape(B * n, 4), words, ~out.reshape(-1), out.reshape(-1)
+
+    known, two = torch.ones(B * n, dtype=torch.bool), torch.full((B,), 2)
+    for _ in range(300):
+        keys, box, words, holds, out = task()
+        logit, look = head(keys, box, owner, words, two)
+        res = {"score": torch.zeros(B * n), "relation_logit": logit, "landmark_logp": look}
+        value = loss.loss_rel(res, (holds, known)) + loss.loss_lm(res, (owner, out))
+        opt.zero_grad()
+        value.backward()
+        opt.step()
+    keys, box, words, holds, out = task()
+    with torch.no_grad():
+        logit, _ = head(keys, box, owner, words, two)
+    caught = float((logit[out] < 0).float().mean())  # the excluded object fails the relation
+    kept = float((logit[~out] > 0).float().mean())
+    if self_match:
+        assert caught > 0.9 and kept > 0.9, (caught, kept)
+    else:
+        assert caught < 0.5, caught
 
 
 def test_every_templated_target_holds_its_relation(sets):
@@ -177,11 +261,14 @@ def test_settings_reach_the_run_and_bad_ones_are_refused(tiny, tmp_path, capsys)
         ModelConfig(relation_head=True, landmark_relation=1.0)
     with pytest.raises(ValueError, match="must be >= 0"):
         ModelConfig(landmark_relation=-1.0)
+    with pytest.raises(ValueError, match="negation_relation .* needs landmark_relation"):
+        ModelConfig(negation_relation=True)
     assert mtcm(["train", str(tiny), "--out", str(tmp_path / "r"), "--epochs", "1",
                  "--batch-size", "4", "--landmark-relation", "1", "--landmark-attention", "0.5",
-                 "--quiet"]) == 0
+                 "--negation-relation", "--quiet"]) == 0
     model, cfg, _, ck = load_checkpoint(tmp_path / "r" / "best.pt")
     assert cfg.landmark_relation == 1.0 and model.landmark_relation is not None
+    assert cfg.negation_relation and model.landmark_relation.self_match
     assert ck["history"][0]["loss_rel"] > 0 and ck["history"][0]["loss_lm"] > 0
     assert mtcm(["eval", str(tmp_path / "r" / "best.pt"), str(tiny), "--split", "val"]) == 0
     from model.predictor import Predictor
@@ -203,6 +290,10 @@ def test_settings_reach_the_run_and_bad_ones_are_refused(tiny, tmp_path, capsys)
     assert mtcm(["train", str(tiny), "--out", str(tmp_path / "b"), "--epochs", "1",
                  "--landmark-relation", "1", "--relation-head", "--quiet"]) == 2
     assert "choose one" in capsys.readouterr().err
+    assert mtcm(["train", str(tiny), "--out", str(tmp_path / "c"), "--epochs", "1",
+                 "--negation-relation", "--quiet"]) == 2
+    assert "needs landmark_relation" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()
 
 
 def test_padded_puts_each_sample_in_its_row():
