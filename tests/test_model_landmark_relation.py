@@ -84,6 +84,27 @@ def test_every_templated_negation_excludes_what_its_target_is_not(sets):
     assert batch["holds"].tolist() == sum((relation_holds(s, True) for s in seen[:6]), [])
 
 
+def fit_toy(head, task, steps: int, B: int, n: int):
+    """Trains ``head`` on J_rel + J_lm over fresh draws of ``task`` (keys, box, words, holds,
+    marked), two-token instructions; returns a held-out draw and the head's logit and look."""
+    _, loss = build(ModelConfig(landmark_relation=1.0, landmark_attention=1.0))
+    opt = torch.optim.Adam(head.parameters(), 3e-3)
+    owner = torch.arange(B).repeat_interleave(n)
+    known, two = torch.ones(B * n, dtype=torch.bool), torch.full((B,), 2)
+    for _ in range(steps):
+        keys, box, words, holds, mark = task()
+        logit, look = head(keys, box, owner, words, two)
+        out = {"score": torch.zeros(B * n), "relation_logit": logit, "landmark_logp": look}
+        value = loss.loss_rel(out, (holds, known)) + loss.loss_lm(out, (owner, mark))
+        opt.zero_grad()
+        value.backward()
+        opt.step()
+    keys, box, words, holds, mark = task()
+    with torch.no_grad():
+        logit, look = head(keys, box, owner, words, two)
+    return holds, mark, logit, look
+
+
 @pytest.mark.parametrize("self_match", [True, False])
 def test_the_own_cosine_lets_the_relation_learn_not_to_be_the_landmark(self_match):
     """Objects of 4 kinds; the instruction names a kind to exclude (one object of it per
@@ -94,9 +115,6 @@ def test_the_own_cosine_lets_the_relation_learn_not_to_be_the_landmark(self_matc
     kinds, n, B = 4, 6, 64
     torch.manual_seed(0)
     head = LandmarkRelation(text_dim=kinds + 1, embed_dim=kinds, hidden=32, self_match=self_match)
-    _, loss = build(ModelConfig(landmark_relation=1.0, landmark_attention=1.0))
-    opt = torch.optim.Adam(head.parameters(), 3e-3)
-    owner = torch.arange(B).repeat_interleave(n)
 
     def task():
         kind = torch.randint(1, kinds, (B, n), generator=g)
@@ -110,18 +128,7 @@ def test_the_own_cosine_lets_the_relation_learn_not_to_be_the_landmark(self_matc
         keys = F.one_hot(kind, kinds).float().reshape(B * n, kinds)
         return keys, box.reshape(B * n, 4), words, ~out.reshape(-1), out.reshape(-1)
 
-    known, two = torch.ones(B * n, dtype=torch.bool), torch.full((B,), 2)
-    for _ in range(300):
-        keys, box, words, holds, out = task()
-        logit, look = head(keys, box, owner, words, two)
-        res = {"score": torch.zeros(B * n), "relation_logit": logit, "landmark_logp": look}
-        value = loss.loss_rel(res, (holds, known)) + loss.loss_lm(res, (owner, out))
-        opt.zero_grad()
-        value.backward()
-        opt.step()
-    keys, box, words, holds, out = task()
-    with torch.no_grad():
-        logit, _ = head(keys, box, owner, words, two)
+    _, out, logit, _ = fit_toy(head, task, 300, B, n)
     caught = float((logit[out] < 0).float().mean())  # the excluded object fails the relation
     kept = float((logit[~out] > 0).float().mean())
     if self_match:
@@ -178,9 +185,6 @@ def test_j_rel_and_j_lm_teach_a_relation_no_single_candidate_shows():
     g = torch.Generator().manual_seed(0)
     kinds, n, B = 4, 6, 64
     head = LandmarkRelation(text_dim=kinds + 2, embed_dim=kinds, hidden=32)
-    _, loss = build(ModelConfig(landmark_relation=1.0, landmark_attention=1.0))
-    opt = torch.optim.Adam(head.parameters(), 3e-3)
-    owner = torch.arange(B).repeat_interleave(n)
 
     def task():
         kind = torch.randint(1, kinds, (B, n), generator=g)
@@ -198,18 +202,7 @@ def test_j_rel_and_j_lm_teach_a_relation_no_single_candidate_shows():
         keys = F.one_hot(kind, kinds).float().reshape(B * n, kinds)
         return keys, box.reshape(B * n, 4), words, holds.reshape(-1), mark.reshape(-1)
 
-    known, two = torch.ones(B * n, dtype=torch.bool), torch.full((B,), 2)
-    for _ in range(400):
-        keys, box, words, holds, mark = task()
-        logit, look = head(keys, box, owner, words, two)
-        out = {"score": torch.zeros(B * n), "relation_logit": logit, "landmark_logp": look}
-        value = loss.loss_rel(out, (holds, known)) + loss.loss_lm(out, (owner, mark))
-        opt.zero_grad()
-        value.backward()
-        opt.step()
-    keys, box, words, holds, mark = task()
-    with torch.no_grad():
-        logit, look = head(keys, box, owner, words, two)
+    holds, mark, logit, look = fit_toy(head, task, 400, B, n)
     right = ((logit > 0) == holds)[~mark].float().mean()
     assert float(right) > 0.9, float(right)
     assert float(look.exp()[mark].mean()) > 0.8  # and the query found the landmark
