@@ -7,7 +7,7 @@ hold the relation (scene graph, ``data.relation_holds``) above those that do not
 instruction (AUC; 0.5 is chance), and how often the target's logit is the highest among the
 candidates of its category ("among its kind"; beside it, a uniform guess among them).
 
-    python benchmarks/probe_landmarks.py DATASET CHECKPOINT [CHECKPOINT ...] [--positions]
+    python benchmarks/probe_landmarks.py DATASET CHECKPOINT [CHECKPOINT ...] [--positions | --negations]
 
 ``--positions`` probes the instructions with a position instead ("the leftmost cup in the
 box") whose target has like objects in its place (the frame without its position fits more
@@ -15,6 +15,9 @@ than the target there; a position the generator added to a lone object is left o
 objects as the landmarks, and as the relation whether the scene graph's ``position_holders``
 would pick the candidate among them and itself (``position_labels``).  These are the labels
 that teaching the landmark relation positions (commit 64e07bb, reverted) trained on.
+``--negations`` probes the negations without a relation ("the lego brick that is not black")
+with the labels ``--negation-relation`` trains on: the excluded objects as the landmarks, "is
+not one of them" as the relation (``data.excluded``, ``data.relation_holds(s, True)``).
 
 A checkpoint without a relation head (``--relation-head`` or ``--landmark-relation``) has no
 landmark query; it is named and skipped.
@@ -25,7 +28,7 @@ import argparse
 
 import torch
 
-from model.data import Sample, collate, landmarks, relation_holds
+from model.data import Sample, collate, excluded, landmarks, relation_holds
 from model.train import encoder_kw, forward, load_checkpoint, load_sets
 from scenegen.language.frames import Frame, resolve
 from scenegen.language.graph import SceneGraph
@@ -46,15 +49,26 @@ def position_labels(s: Sample) -> tuple[list[bool], list[bool]]:
     return [i in like and i != target for i in ids], holds
 
 
-def wanted(s: Sample, positions: bool) -> bool:
-    if positions:
-        frame = s.instruction.get("frame") or {}
+def labels(s: Sample, kind: str) -> tuple[list[bool], list[bool]]:
+    """(landmarks, holds) for the probe's kind of instruction."""
+    if kind == "positions":
+        return position_labels(s)
+    if kind == "negations":
+        return excluded(s), relation_holds(s, negations=True)
+    return landmarks(s), relation_holds(s)
+
+
+def wanted(s: Sample, kind: str) -> bool:
+    frame = s.instruction.get("frame") or {}
+    if kind == "negations":
+        return bool(frame.get("not_color")) and not frame.get("relation")
+    if kind == "positions":
         return bool(frame.get("position")) and any(position_labels(s)[0])
     return any(landmarks(s))
 
 
 @torch.no_grad()
-def probe(model, samples, sets, positions: bool = False) -> dict[str, float]:
+def probe(model, samples, sets, kind: str = "landmarks") -> dict[str, float]:
     found, chance, right, first, guess = [], [], [], [], []
     pairs = [0.0, 0]  # candidate pairs (holds, does not) of one instruction: ordered right, all
     for i in range(0, len(samples), 64):
@@ -65,7 +79,7 @@ def probe(model, samples, sets, positions: bool = False) -> dict[str, float]:
             idx = torch.nonzero(b["owner"] == n).squeeze(1)
             look = out["landmark_logp"][idx].clone()  # (N,)
             look[s.target] = float("-inf")
-            marked, holds = position_labels(s) if positions else (landmarks(s), relation_holds(s))
+            marked, holds = labels(s, kind)
             found.append(marked[int(look.argmax())])
             chance.append(sum(marked) / (len(marked) - 1))
             right.append(int(out["score"][idx].argmax()) == s.target)
@@ -75,8 +89,8 @@ def probe(model, samples, sets, positions: bool = False) -> dict[str, float]:
                 no = [float(v) for v, h in zip(logit, holds) if not h]
                 pairs[0] += sum((a > b) + 0.5 * (a == b) for a in yes for b in no)
                 pairs[1] += len(yes) * len(no)
-                kind = s.scene["objects"][s.target]["category"]
-                like = [n for n, o in enumerate(s.scene["objects"]) if o["category"] == kind]
+                category = s.scene["objects"][s.target]["category"]
+                like = [n for n, o in enumerate(s.scene["objects"]) if o["category"] == category]
                 first.append(max(like, key=lambda n: float(logit[n])) == s.target)
                 guess.append(1 / len(like))
     mean = lambda xs: sum(xs) / len(xs) if xs else float("nan")  # noqa: E731
@@ -90,8 +104,11 @@ def main() -> int:
     ap.add_argument("dataset")
     ap.add_argument("checkpoints", nargs="+")
     ap.add_argument("--split", default="test")
-    ap.add_argument("--positions", action="store_true",
-                    help="probe position instructions with the position labels")
+    kinds = ap.add_mutually_exclusive_group()
+    kinds.add_argument("--positions", action="store_const", const="positions", dest="kind",
+                       default="landmarks", help="probe position instructions (see above)")
+    kinds.add_argument("--negations", action="store_const", const="negations", dest="kind",
+                       help="probe negations without a relation (see above)")
     args = ap.parse_args()
     print(f"{'checkpoint':<50} {'n':>5} {'query on a landmark':>20} {'chance':>7} {'top-1':>6} "
           f"{'relation AUC':>13} {'target first among its kind':>28} {'chance':>7}")
@@ -101,8 +118,8 @@ def main() -> int:
             print(f"{path:<50} no relation head: skipped")
             continue
         sets = load_sets([args.dataset], tcfg.delta_c, False, **encoder_kw(tcfg))
-        samples = [s for s in sets[0].samples(args.split) if wanted(s, args.positions)]
-        r = probe(model, samples, sets, args.positions)
+        samples = [s for s in sets[0].samples(args.split) if wanted(s, args.kind)]
+        r = probe(model, samples, sets, args.kind)
         print(f"{path:<50} {r['n']:>5} {r['found']:>20.3f} {r['chance']:>7.3f} {r['top1']:>6.3f} "
               f"{r['auc']:>13.3f} {r['first']:>28.3f} {r['guess']:>7.3f}", flush=True)
     return 0
