@@ -56,7 +56,9 @@ class ModelConfig:
     # J_lm's landmarks, and J_rel's label is "is not one of them"; the relation then also sees
     # the candidate's own cosine to the landmark query (relations.LandmarkRelation.self_match).
     # Negation was the lowest-scoring tag (ds1000x6, LAB, seed 0: 61.0 % of 326, most errors
-    # choosing an object of the excluded colour).  Needs landmark_relation; off by default
+    # choosing an object of the excluded colour).  Needs landmark_relation.  Off by default:
+    # not in the paper; full, 5 epochs on ds1000, seeds 0-3: the relation's AUC on negations
+    # 0.96-0.98 against about 0.5, top-1 on them +8.9 points, the total +0.17 (p = 0.74; README)
     input_dropout: float = 0.0  # dropout on o_t, o_c and o_l before the perception MLPs
     margin: float = 0.2  # triplet / hinge margin on cosine similarities
     branch_loss: str = "triplet"  # J_l/J_t/J_c form; see loss.MTCMLoss ("embedding", the hinge

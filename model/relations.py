@@ -66,7 +66,8 @@ class LandmarkRelation(nn.Module):
                                    nn.Linear(hidden * 4, embed_dim))
         # Cosines lie in [-1, 1]; a softmax over them needs a sharper scale to pick one object.
         self.log_scale = nn.Parameter(torch.tensor(2.3))  # e^2.3 = 10
-        self.relation = nn.Sequential(nn.Linear(GEOM + self_match + 2 * hidden, hidden), nn.ReLU(),
+        width = GEOM + int(self_match) + 2 * hidden
+        self.relation = nn.Sequential(nn.Linear(width, hidden), nn.ReLU(),
                                       nn.Linear(hidden, hidden), nn.ReLU(),
                                       nn.Linear(hidden, 1))
         self.alpha = nn.Parameter(torch.tensor(-0.43))  # softplus(-0.43) = 0.5
