@@ -7,7 +7,8 @@ hold the relation (scene graph, ``data.relation_holds``) above those that do not
 instruction (AUC; 0.5 is chance), and how often the target's logit is the highest among the
 candidates of its category ("among its kind"; beside it, a uniform guess among them).
 
-    python benchmarks/probe_landmarks.py DATASET CHECKPOINT [CHECKPOINT ...] [--positions | --negations]
+    python benchmarks/probe_landmarks.py DATASET CHECKPOINT [CHECKPOINT ...]
+        [--positions | --negations]
 
 ``--positions`` probes the instructions with a position instead ("the leftmost cup in the
 box") whose target has like objects in its place (the frame without its position fits more
@@ -17,7 +18,8 @@ would pick the candidate among them and itself (``position_labels``).  These are
 that teaching the landmark relation positions (commit 64e07bb, reverted) trained on.
 ``--negations`` probes the negations without a relation ("the lego brick that is not black")
 with the labels ``--negation-relation`` trains on: the excluded objects as the landmarks, "is
-not one of them" as the relation (``data.excluded``, ``data.relation_holds(s, True)``).
+not one of them" as the relation (``data.landmarks`` and ``data.relation_holds`` with
+``negations``, as training calls them).
 
 A checkpoint without a relation head (``--relation-head`` or ``--landmark-relation``) has no
 landmark query; it is named and skipped.
@@ -28,7 +30,7 @@ import argparse
 
 import torch
 
-from model.data import Sample, collate, excluded, landmarks, relation_holds
+from model.data import Sample, collate, landmarks, relation_holds
 from model.train import encoder_kw, forward, load_checkpoint, load_sets
 from scenegen.language.frames import Frame, resolve
 from scenegen.language.graph import SceneGraph
@@ -54,7 +56,7 @@ def labels(s: Sample, kind: str) -> tuple[list[bool], list[bool]]:
     if kind == "positions":
         return position_labels(s)
     if kind == "negations":
-        return excluded(s), relation_holds(s, negations=True)
+        return landmarks(s, negations=True), relation_holds(s, negations=True)
     return landmarks(s), relation_holds(s)
 
 
