@@ -169,6 +169,9 @@ def _model_options(p: argparse.ArgumentParser) -> None:
                    default=mdef.negation_relation, dest="negation_relation",
                    help="negation frames (\"not black\") teach the landmark relation too "
                    "(model/config.py; needs --landmark-relation)")
+    p.add_argument("--kin-comparison", type=float, default=mdef.kin_comparison,
+                   dest="kin_comparison", help="weight of J_kin and J_cmp: adds the comparison "
+                   "among like objects (\"the rightmost tube\"; model/kin.py); 0 = off")
     p.add_argument("--language-source", type=float, default=mdef.language_source,
                    dest="language_source", help="weight of J_lsrc, the source from the "
                    "instruction alone (model/loss.py); 0 = the paper's five terms")
@@ -195,7 +198,8 @@ def _model_kw(args) -> tuple[dict, dict]:
              "negative_k": args.negative_k, "language_source": args.language_source,
              "landmark_attention": args.landmark_attention,
              "landmark_relation": args.landmark_relation,
-             "negation_relation": args.negation_relation, **widths},
+             "negation_relation": args.negation_relation,
+             "kin_comparison": args.kin_comparison, **widths},
             {"lr": args.lr, "betas": args.betas, "weight_decay": args.weight_decay,
              "lr_schedule": args.lr_schedule,
              "text_encoder": args.text_encoder, "backbone": args.backbone,

@@ -59,6 +59,11 @@ class ModelConfig:
     # choosing an object of the excluded colour).  Needs landmark_relation.  Off by default:
     # not in the paper; full, 5 epochs on ds1000, seeds 0-3: the relation's AUC on negations
     # 0.96-0.98 against about 0.5, top-1 on them +8.9 points, the total +0.17 (p = 0.74; README)
+    kin_comparison: float = 0.0  # weight of J_kin and J_cmp (loss.MTCMLoss.loss_kin,
+    # loss_cmp); > 0 adds kin.KinComparison, which compares each candidate with the others of
+    # the described kind ("the rightmost tube", "the small bottle").  A position among like
+    # objects was the worst-scoring case (ds1000x6, LAB, seed 0: 37 % of 269, below a guess
+    # among them).  Off by default: not in the paper, and it learns only from templated frames
     input_dropout: float = 0.0  # dropout on o_t, o_c and o_l before the perception MLPs
     margin: float = 0.2  # triplet / hinge margin on cosine similarities
     branch_loss: str = "triplet"  # J_l/J_t/J_c form; see loss.MTCMLoss ("embedding", the hinge
@@ -84,9 +89,9 @@ class ModelConfig:
         if self.relation_head and self.landmark_relation:
             raise ValueError("relation_head and landmark_relation are two relation heads: "
                              "choose one")
-        if self.landmark_relation < 0 or self.landmark_attention < 0:
-            raise ValueError("landmark_relation and landmark_attention are loss weights: "
-                             "they must be >= 0")
+        if min(self.landmark_relation, self.landmark_attention, self.kin_comparison) < 0:
+            raise ValueError("landmark_relation, landmark_attention and kin_comparison are "
+                             "loss weights: they must be >= 0")
         if self.variant not in VARIANTS:
             raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {self.variant!r}")
 

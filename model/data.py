@@ -129,14 +129,70 @@ def relation_holds(s: Sample, negations: bool = False) -> list[bool] | None:
     return [any(graph.relation(rel, i, m) for m in marks[0]) for i in ids]
 
 
+def _place_group(s: Sample, graph, frame, positioned: bool) -> set[str]:
+    """The objects ``frame`` fits, in the target's place (source and surface) where the
+    instruction has a position: the resolver applies a position within each place."""
+    from scenegen.language.frames import resolve
+    fits = resolve(frame, graph)
+    if not positioned:
+        return fits
+    target = s.scene["objects"][s.target]["object_id"]
+    return {i for i in fits if i == target or graph.same_place(i, target)}
+
+
+def like_objects(s: Sample) -> list[bool] | None:
+    """Per candidate of s's scene: does its frame fit it once the position and size are
+    dropped ("the tubes in the bottom right box", among which "rightmost" picks one)?  The
+    kin comparison's membership label (``kin.KinComparison``); None without a frame."""
+    from scenegen.language.frames import Frame
+    from scenegen.language.graph import SceneGraph
+    if not s.instruction.get("frame"):
+        return None
+    frame = Frame.from_dict(s.instruction["frame"])
+    # A size compares with its kind wherever it lies; a position within the target's place.
+    like = _place_group(s, SceneGraph(s.scene), frame.with_(position=None, size=None),
+                        bool(frame.position))
+    return [o["object_id"] in like for o in s.scene["objects"]]
+
+
+def comparison_holds(s: Sample) -> list[bool] | None:
+    """Per candidate: does it hold the frame's position among the others the frame fits
+    without its position (the scene graph's ``position_holders``, with the candidate among
+    them wherever it lies, so that the label follows the geometry the comparison sees) and
+    have the frame's size class?  Every candidate holds for a frame with neither; None
+    without a frame."""
+    from scenegen.language.frames import Frame
+    from scenegen.language.graph import SceneGraph
+    if not s.instruction.get("frame"):
+        return None
+    frame = Frame.from_dict(s.instruction["frame"])
+    objects = s.scene["objects"]
+    holds = [frame.size in (None, o["size"]) for o in objects]
+    if frame.position:
+        graph = SceneGraph(s.scene)
+        group = _place_group(s, graph, frame.with_(position=None), True)
+        holds = [h and o["object_id"] in graph.position_holders(
+                     frame.position, [*sorted(group - {o["object_id"]}), o["object_id"]])
+                 for h, o in zip(holds, objects)]
+    return holds
+
+
 def collate(samples: list[Sample], sets: list[FeatureSet],
-            negations: bool = False) -> dict[str, torch.Tensor]:
-    """``negations``: negation frames teach the landmark relation (``relation_holds``)."""
+            negations: bool = False, kin: bool = False) -> dict[str, torch.Tensor]:
+    """``negations``: negation frames teach the landmark relation (``relation_holds``).
+    ``kin``: the kin comparison's labels too (``like_objects``, ``comparison_holds``), which
+    only training reads."""
     texts = [sets[s.dataset].feats["text"][s.instruction["instruction_id"]] for s in samples]
     tokens, lengths = _tokens(texts)
     f_t, f_c, x_r, owner, slots, marks, holds, known = [], [], [], [], [], [], [], []
+    like, compare, compared = [], [], []
     for b, s in enumerate(samples):
         fs = sets[s.dataset].feats
+        if kin:
+            n, c = len(s.scene["objects"]), comparison_holds(s)
+            like += like_objects(s) or [False] * n
+            compare += c or [False] * n
+            compared += [c is not None] * n
         marks += landmarks(s, negations)
         h = relation_holds(s, negations)
         holds += h or [False] * len(s.scene["objects"])
@@ -148,7 +204,12 @@ def collate(samples: list[Sample], sets: list[FeatureSet],
             x_r.append(fs["relation"][key])
             owner.append(b)
             slots.append(source_slot(s.scene, o["source_id"]))
-    return {"tokens": tokens,
+    labels = {}
+    if kin:
+        labels = {"like": torch.tensor(like, dtype=torch.bool),  # (M,) of the described kind
+                  "compare": torch.tensor(compare, dtype=torch.bool),  # (M,) holds position, size
+                  "compare_known": torch.tensor(compared, dtype=torch.bool)}  # (M,) has a frame
+    return {**labels, "tokens": tokens,
             "lengths": lengths,
             "f_t": torch.from_numpy(np.stack(f_t).astype(np.float32)),  # (M, Dt)
             "f_c": torch.from_numpy(np.ascontiguousarray(np.stack(f_c), np.float32)),  # (M, C, h, w)
@@ -166,6 +227,8 @@ def subset(batch: dict[str, torch.Tensor], keep: torch.Tensor) -> dict[str, torc
     """The batch restricted to the candidates ``keep`` (sorted indices); the per-sample entries
     (tokens, lengths, target, source) are unchanged, so ``target`` must not be used on it."""
     out = dict(batch)
-    for k in ("f_t", "f_c", "x_r", "owner", "slots", "landmark", "holds", "holds_known"):
-        out[k] = batch[k][keep]  # (M', ...)
+    for k in ("f_t", "f_c", "x_r", "owner", "slots", "landmark", "holds", "holds_known",
+              "like", "compare", "compare_known"):
+        if k in batch:
+            out[k] = batch[k][keep]  # (M', ...)
     return out

@@ -1,5 +1,5 @@
 """The five MTCM-AB terms, one method each, weighted by the paper's lambdas (and J_lsrc, J_lm,
-J_rel).
+J_rel, J_kin, J_cmp).
 
 Negatives always come from the same image: for each sample, the hardest other candidate of its
 own scene (j) and a second one drawn uniformly (k).  Branch hinge terms (J_l, J_t, J_c) pull the
@@ -157,23 +157,48 @@ class MTCMLoss(nn.Module):
         batch, as ``out["relation_logit"]``.  ``relation_count``: as ``box_count`` in
         ``loss_lsrc``, counted in candidates of the global batch with a frame (None: this
         batch's own).  0 without the head, or where no sample has a frame."""
+        if relations is None:
+            return out["score"].new_zeros(())
+        return self._bce(out, "relation_logit", *relations, relation_count)
+
+    def loss_kin(self, out, comparisons=None, comparison_count=None):
+        """Not in the paper: binary cross-entropy of the kin comparison's membership logit
+        (``kin.KinComparison``) against the objects the frame fits without its position and
+        size (``data.like_objects``), on every candidate of the samples with a frame.
+        ``comparisons`` = (like, holds, known), each (M,); ``comparison_count``: as
+        ``relation_count``."""
+        if comparisons is None:
+            return out["score"].new_zeros(())
+        like, _, known = comparisons
+        return self._bce(out, "kin_logit", like, known, comparison_count)
+
+    def loss_cmp(self, out, comparisons=None, comparison_count=None):
+        """Not in the paper: binary cross-entropy of the kin comparison's logit against the
+        frame's position and size (``data.comparison_holds``); as ``loss_kin``."""
+        if comparisons is None:
+            return out["score"].new_zeros(())
+        _, holds, known = comparisons
+        return self._bce(out, "compare_logit", holds, known, comparison_count)
+
+    @staticmethod
+    def _bce(out, key, labels, known, count):
+        """Mean BCE of ``out[key]`` over the ``known`` candidates, scaled to the global batch's
+        ``count`` of them (None: this batch's own).  0 without the head or a known one."""
         zero = out["score"].new_zeros(())
-        if "relation_logit" not in out or relations is None or not relations[1].any():
+        if key not in out or not known.any():
             return zero
-        holds, known = relations
-        bce = F.binary_cross_entropy_with_logits(out["relation_logit"][known],
-                                                 holds[known].to(zero.dtype))
-        share = 1.0 if relation_count is None else float(known.sum()) / relation_count
-        return bce * share
+        bce = F.binary_cross_entropy_with_logits(out[key][known], labels[known].to(zero.dtype))
+        return bce * (1.0 if count is None else float(known.sum()) / count)
 
     def forward(self, out, owner, target, source, seeds=None, pairs=None,
                 neg_has=None, box_count=None, landmarks=None,
-                landmark_count=None, relations=None,
-                relation_count=None) -> dict[str, torch.Tensor]:
+                landmark_count=None, relations=None, relation_count=None,
+                comparisons=None, comparison_count=None) -> dict[str, torch.Tensor]:
         """``pairs`` = (pos, j, k, has) already mined (``train.mine_negatives``); else mined here.
         ``neg_has`` (B,): which samples' ``out["l_neg"]`` is a real negative instruction.
         ``box_count``: see ``loss_lsrc``; ``landmarks``, ``landmark_count``: see ``loss_lm``;
-        ``relations``, ``relation_count``: see ``loss_rel``."""
+        ``relations``, ``relation_count``: see ``loss_rel``; ``comparisons``,
+        ``comparison_count``: see ``loss_kin``."""
         pos, j, k, has = pairs if pairs is not None else self.negatives(out["score"], owner,
                                                                         target, seeds)
         has = has.float()
@@ -187,5 +212,8 @@ class MTCMLoss(nn.Module):
             losses["lm"] = self.loss_lm(out, landmarks, landmark_count)
         if self.weights.get("rel"):
             losses["rel"] = self.loss_rel(out, relations, relation_count)
+        if self.weights.get("kin"):
+            losses["kin"] = self.loss_kin(out, comparisons, comparison_count)
+            losses["cmp"] = self.loss_cmp(out, comparisons, comparison_count)
         losses["total"] = sum(self.weights[name] * value for name, value in losses.items())
         return losses

@@ -15,6 +15,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from .config import ModelConfig
+from .kin import KinComparison
 from .relations import GEOM, LandmarkRelation, geometry, padded
 
 
@@ -176,6 +177,7 @@ class MTCMAB(nn.Module):
         self.landmark_relation = (LandmarkRelation(cfg.text_dim, cfg.embed_dim,
                                                    self_match=cfg.negation_relation)
                                   if cfg.landmark_relation else None)
+        self.kin = KinComparison(cfg.text_dim, cfg.embed_dim) if cfg.kin_comparison else None
 
     def language(self, tokens, lengths):
         o_l, a_l = self.lab(tokens, lengths)  # (B, Dlab)
@@ -216,14 +218,20 @@ class MTCMAB(nn.Module):
         o_c, a_c = self.ncab(f_c)  # (M, Hc), (M, h, w)
         vis_in = torch.cat([self.drop_in(o_t), self.drop_in(o_c), x_r], dim=1)
         v = F.normalize(self.visual(vis_in), dim=1)  # (M, E)
-        if self.landmark_relation is not None:
+        if self.landmark_relation is not None or self.kin is not None:
             if keys is None and keep is not None:
-                raise ValueError("the landmark relation needs keys: v of every candidate")
+                raise ValueError("the landmark relation and the kin comparison need keys: v of "
+                                 "every candidate")
             keys = v.detach() if keys is None else keys
+        if self.landmark_relation is not None:
             logit, out["landmark_logp"] = self.landmark_relation(keys, box_all, owner_all,
                                                                  tokens, lengths)  # (M,), (M,)
             out["relation_logit"] = logit
             bonus = bonus + self.landmark_relation.bonus(logit if keep is None else logit[keep])
+        if self.kin is not None:
+            logit, out["kin_logit"] = self.kin(keys, box_all, owner_all, tokens, lengths)
+            out["compare_logit"] = logit  # (M,) over every candidate, as kin_logit
+            bonus = bonus + self.kin.bonus(logit if keep is None else logit[keep])
         score = (v * lang[owner]).sum(dim=1) + bonus  # (M,) cosine similarity (+ relations)
         src_logits = self.source(torch.cat([v, lang[owner]], dim=1))  # (M, S)
         if l_neg is not None:
@@ -248,4 +256,5 @@ def build(cfg: ModelConfig):
     weights["lsrc"] = cfg.language_source
     weights["lm"] = cfg.landmark_attention
     weights["rel"] = cfg.landmark_relation
+    weights["kin"] = weights["cmp"] = cfg.kin_comparison
     return MTCMAB(cfg), MTCMLoss(weights, cfg.margin, cfg.branch_loss, cfg.negative_k)

@@ -187,7 +187,7 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
                 continue  # batch norm needs two samples in every process
             mine = positions[rank::world]  # this process's share of the global batch
             chunk = [train_s[order[q]] for q in mine]
-            batch = collate(chunk, sets, cfg.negation_relation)
+            batch = collate(chunk, sets, cfg.negation_relation, kin=bool(cfg.kin_comparison))
             seeds = [tcfg.seed * 1_000_003 + epoch * 100_003 + q for q in mine]
             keep, small, pairs, keys = mine_negatives(model, criterion, batch, seeds)
             if criterion.negative_k == "instruction":
@@ -208,7 +208,11 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
                                landmarks=(batch["owner"], batch["landmark"]),
                                landmark_count=named * share,
                                relations=(batch["holds"], batch["holds_known"]),
-                               relation_count=framed * share)
+                               relation_count=framed * share,
+                               comparisons=((batch["like"], batch["compare"],
+                                             batch["compare_known"])
+                                            if cfg.kin_comparison else None),
+                               comparison_count=framed * share)
             opt.zero_grad()
             # Scaled so that DDP's average over processes is the global batch's mean gradient.
             (losses["total"] * (len(mine) * world / len(positions))).backward()

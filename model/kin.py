@@ -1,0 +1,87 @@
+"""Comparison among the objects of the described kind (not in the paper): "the rightmost tube
+in the bottom right box", "the small bottle".
+
+Where the errors are (README): with LAB at 83.8 % on ds1000x6's test split, a position that
+picks the target among like objects was right 37 % of the time, below a guess among them
+(47 %), and a size among like objects 54 % (a guess: 47 %); alone of its kind either was right
+92 % to 95 % of the time.  Scoring one candidate at a time cannot compare it with the others
+of its kind.  The landmark relation taught positions (64e07bb, reverted) looked for the like
+objects with a softmax over the candidates, one mass shared among them.  Here each candidate
+gets its own membership, so that "no tube lies right of me" is a weighted count:
+
+- membership: the sigmoid of a candidate's cosine to a kind query in the joint space, keys
+  the candidates' v (detached, as the landmark relation's), trained by J_kin against the
+  objects the frame fits once its position and size are dropped (``data.like_objects``);
+- comparison: for each candidate, the membership-weighted mean over the other candidates of
+  their geometry relative to it (``relations.geometry``: offsets, log-area ratio and the
+  fractions right of, below and larger than it), their weighted count, its own membership and
+  log-area, with the comparison phrase, to a logit trained by J_cmp against the scene graph
+  (``data.comparison_holds``: "rightmost" by ``position_holders``, a size by the object's own
+  size class);
+- the score gains ``alpha * sigmoid(logit)``, the logit detached, as the landmark relation's
+  bonus: a frame without a position or size teaches "every candidate holds".
+"""
+from __future__ import annotations
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from .relations import GEOM, geometry, padded
+
+OWN = 3  # weighted count of the others, own membership, own log-area
+
+
+class KinComparison(nn.Module):
+    def __init__(self, text_dim: int, embed_dim: int, hidden: int = 64):
+        super().__init__()
+        self.reader = nn.LSTM(text_dim, hidden, batch_first=True, bidirectional=True)
+        self.pool = nn.Linear(2 * hidden, 2)  # per token: weight for the kind, the comparison
+        self.query = nn.Sequential(nn.Linear(2 * hidden, hidden * 4), nn.ReLU(),
+                                   nn.Linear(hidden * 4, embed_dim))
+        # Cosines lie in [-1, 1]: a sigmoid over them needs a scale to say yes or no.
+        self.log_scale = nn.Parameter(torch.tensor(2.3))  # e^2.3 = 10
+        self.offset = nn.Parameter(torch.tensor(0.0))
+        self.compare = nn.Sequential(nn.Linear(GEOM + OWN + 2 * hidden, hidden), nn.ReLU(),
+                                     nn.Linear(hidden, hidden), nn.ReLU(),
+                                     nn.Linear(hidden, 1))
+        self.alpha = nn.Parameter(torch.tensor(-0.43))  # softplus(-0.43) = 0.5
+
+    def read(self, tokens, lengths):
+        """tokens (B, T, Dl) -> the kind's and the comparison's phrase, (B, 2H) each."""
+        packed = nn.utils.rnn.pack_padded_sequence(tokens, lengths.cpu(), batch_first=True,
+                                                   enforce_sorted=False)
+        h, _ = nn.utils.rnn.pad_packed_sequence(self.reader(packed)[0], batch_first=True,
+                                                total_length=tokens.shape[1])  # (B, T, 2H)
+        pad = torch.arange(tokens.shape[1])[None, :] >= lengths[:, None]  # (B, T)
+        att = torch.softmax(self.pool(h).masked_fill(pad[..., None], -1e9), dim=1)  # (B, T, 2)
+        phrases = torch.einsum("bth,btk->bkh", h, att)  # (B, 2, 2H)
+        return phrases[:, 0], phrases[:, 1]
+
+    def forward(self, keys, box, owner, tokens, lengths):
+        """keys (M, E): v of every candidate, detached; box (M, 4) = cx, cy, w, h; owner (M,);
+        tokens (B, T, Dl), lengths (B,).  Returns per candidate the comparison logit (M,) and
+        the membership logit (M,)."""
+        B, N, pos = padded(owner)
+        kind, word = self.read(tokens, lengths)  # (B, 2H) each
+        q = F.normalize(self.query(kind), dim=1)  # (B, E)
+        kp = keys.new_zeros(B, N, keys.shape[1])
+        kp[owner, pos] = keys
+        bp = box.new_zeros(B, N, 4)
+        bp[owner, pos] = box
+        valid = torch.zeros(B, N, dtype=torch.bool)
+        valid[owner, pos] = True
+        member = torch.einsum("bne,be->bn", kp, q) * self.log_scale.exp() + self.offset  # (B, N)
+        m = torch.sigmoid(member) * valid
+        other = valid[:, None, :] & ~torch.eye(N, dtype=torch.bool)[None]  # (B, N_i, N_j)
+        w = m[:, None, :] * other  # (B, N_i, N_j): j's membership, seen from i
+        count = w.sum(-1, keepdim=True)  # (B, N, 1)
+        mean = torch.einsum("bij,bijg->big", w, geometry(bp)) / (count + 1e-3)  # (B, N, G)
+        area = (bp[..., 2] * bp[..., 3]).clamp_min(1e-6).log().unsqueeze(-1)  # (B, N, 1)
+        feats = torch.cat([mean, count, m.unsqueeze(-1), area], dim=-1)  # (B, N, G + OWN)
+        logit = self.compare(torch.cat([feats[owner, pos], word[owner]], dim=1)).squeeze(1)
+        return logit, member[owner, pos]  # (M,), (M,)
+
+    def bonus(self, logit: torch.Tensor) -> torch.Tensor:
+        """(M,) in (0, alpha), the logit detached: only J_cmp says what the comparison is."""
+        return F.softplus(self.alpha) * torch.sigmoid(logit.detach())
