@@ -92,6 +92,11 @@ class Predictor:
                  if "landmark_logp" in out else {})
         fits = ({"relation": torch.sigmoid(out["relation_logit"]).numpy()}
                 if "relation_logit" in out else {})
+        # The kin comparison's membership (is it of the described kind?) and its belief that
+        # each candidate holds the instruction's position and size among them (M,) each.
+        if "compare_logit" in out:
+            looks["kin"] = torch.sigmoid(out["kin_logit"]).numpy()
+            fits["comparison"] = torch.sigmoid(out["compare_logit"]).numpy()
         return {**fits,
                 "ranking": [{"index": int(i), "object_id": scene["objects"][i]["object_id"],
                              "score": float(scores[i]), "bbox": scene["objects"][i]["bbox"]}

@@ -158,6 +158,15 @@ def test_settings_reach_the_run_and_bad_ones_are_refused(tiny, tmp_path, capsys)
     assert cfg.kin_comparison == 1.0 and model.kin is not None
     assert ck["history"][0]["loss_kin"] > 0 and ck["history"][0]["loss_cmp"] > 0
     assert mtcm(["eval", str(tmp_path / "r" / "best.pt"), str(tiny), "--split", "val"]) == 0
+    from model.predictor import Predictor
+    from scenegen.dataset import Dataset
+    ds = Dataset(tiny)
+    scene = ds.scenes()[0]
+    out = Predictor.from_checkpoint(tmp_path / "r" / "best.pt").predict(
+        ds.image_path(scene), [o["bbox"] for o in scene["objects"]], "the leftmost cup")
+    M = len(scene["objects"])
+    for p in (out["attention"]["kin"], out["comparison"]):  # a probability per candidate
+        assert p.shape == (M,) and 0 <= p.min() and p.max() <= 1
     assert mtcm(["train", str(tiny), "--out", str(tmp_path / "c"), "--epochs", "1",
                  "--kin-comparison", "-1", "--quiet"]) == 2
     assert "must be >= 0" in capsys.readouterr().err
