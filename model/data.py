@@ -185,7 +185,7 @@ def collate(samples: list[Sample], sets: list[FeatureSet],
     texts = [sets[s.dataset].feats["text"][s.instruction["instruction_id"]] for s in samples]
     tokens, lengths = _tokens(texts)
     f_t, f_c, x_r, owner, slots, marks, holds, known = [], [], [], [], [], [], [], []
-    like, compare, compared = [], [], []
+    like, compare, compared, positioned = [], [], [], []
     for b, s in enumerate(samples):
         fs = sets[s.dataset].feats
         if kin:
@@ -193,6 +193,7 @@ def collate(samples: list[Sample], sets: list[FeatureSet],
             like += like_objects(s) or [False] * n
             compare += c or [False] * n
             compared += [c is not None] * n
+            positioned += [bool((s.instruction.get("frame") or {}).get("position"))] * n
         marks += landmarks(s, negations)
         h = relation_holds(s, negations)
         holds += h or [False] * len(s.scene["objects"])
@@ -208,7 +209,8 @@ def collate(samples: list[Sample], sets: list[FeatureSet],
     if kin:
         labels = {"like": torch.tensor(like, dtype=torch.bool),  # (M,) of the described kind
                   "compare": torch.tensor(compare, dtype=torch.bool),  # (M,) holds position, size
-                  "compare_known": torch.tensor(compared, dtype=torch.bool)}  # (M,) has a frame
+                  "compare_known": torch.tensor(compared, dtype=torch.bool),  # (M,) has a frame
+                  "compare_position": torch.tensor(positioned, dtype=torch.bool)}  # (M,) a position
     return {**labels, "tokens": tokens,
             "lengths": lengths,
             "f_t": torch.from_numpy(np.stack(f_t).astype(np.float32)),  # (M, Dt)
@@ -228,7 +230,7 @@ def subset(batch: dict[str, torch.Tensor], keep: torch.Tensor) -> dict[str, torc
     (tokens, lengths, target, source) are unchanged, so ``target`` must not be used on it."""
     out = dict(batch)
     for k in ("f_t", "f_c", "x_r", "owner", "slots", "landmark", "holds", "holds_known",
-              "like", "compare", "compare_known"):
+              "like", "compare", "compare_known", "compare_position"):
         if k in batch:
             out[k] = batch[k][keep]  # (M', ...)
     return out

@@ -30,33 +30,35 @@ import torch.nn.functional as F
 from .relations import GEOM, geometry, padded
 
 OWN = 3  # weighted count of the others, own membership, own log-area
+WORDS = 3  # pooled phrases for the comparison: one alone learned the sizes, not the positions
 
 
 class KinComparison(nn.Module):
     def __init__(self, text_dim: int, embed_dim: int, hidden: int = 64):
         super().__init__()
         self.reader = nn.LSTM(text_dim, hidden, batch_first=True, bidirectional=True)
-        self.pool = nn.Linear(2 * hidden, 2)  # per token: weight for the kind, the comparison
+        self.pool = nn.Linear(2 * hidden, 1 + WORDS)  # per token: for the kind, the words
         self.query = nn.Sequential(nn.Linear(2 * hidden, hidden * 4), nn.ReLU(),
                                    nn.Linear(hidden * 4, embed_dim))
         # Cosines lie in [-1, 1]: a sigmoid over them needs a scale to say yes or no.
         self.log_scale = nn.Parameter(torch.tensor(2.3))  # e^2.3 = 10
         self.offset = nn.Parameter(torch.tensor(0.0))
-        self.compare = nn.Sequential(nn.Linear(GEOM + OWN + 2 * hidden, hidden), nn.ReLU(),
+        self.compare = nn.Sequential(nn.Linear(GEOM + OWN + WORDS * 2 * hidden, hidden),
+                                     nn.ReLU(),
                                      nn.Linear(hidden, hidden), nn.ReLU(),
                                      nn.Linear(hidden, 1))
         self.alpha = nn.Parameter(torch.tensor(-0.43))  # softplus(-0.43) = 0.5
 
     def read(self, tokens, lengths):
-        """tokens (B, T, Dl) -> the kind's and the comparison's phrase, (B, 2H) each."""
+        """tokens (B, T, Dl) -> the kind's phrase (B, 2H) and the comparison's (B, WORDS·2H)."""
         packed = nn.utils.rnn.pack_padded_sequence(tokens, lengths.cpu(), batch_first=True,
                                                    enforce_sorted=False)
         h, _ = nn.utils.rnn.pad_packed_sequence(self.reader(packed)[0], batch_first=True,
                                                 total_length=tokens.shape[1])  # (B, T, 2H)
         pad = torch.arange(tokens.shape[1])[None, :] >= lengths[:, None]  # (B, T)
-        att = torch.softmax(self.pool(h).masked_fill(pad[..., None], -1e9), dim=1)  # (B, T, 2)
-        phrases = torch.einsum("bth,btk->bkh", h, att)  # (B, 2, 2H)
-        return phrases[:, 0], phrases[:, 1]
+        att = torch.softmax(self.pool(h).masked_fill(pad[..., None], -1e9), dim=1)  # (B, T, 1+W)
+        phrases = torch.einsum("bth,btk->bkh", h, att)  # (B, 1 + W, 2H)
+        return phrases[:, 0], phrases[:, 1:].flatten(1)  # (B, 2H), (B, W·2H)
 
     def forward(self, keys, box, owner, tokens, lengths):
         """keys (M, E): v of every candidate, detached; box (M, 4) = cx, cy, w, h; owner (M,);

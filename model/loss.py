@@ -169,26 +169,40 @@ class MTCMLoss(nn.Module):
         ``relation_count``."""
         if comparisons is None:
             return out["score"].new_zeros(())
-        like, _, known = comparisons
+        like, _, known, _ = comparisons
         return self._bce(out, "kin_logit", like, known, comparison_count)
 
     def loss_cmp(self, out, comparisons=None, comparison_count=None):
         """Not in the paper: binary cross-entropy of the kin comparison's logit against the
-        frame's position and size (``data.comparison_holds``); as ``loss_kin``."""
+        frame's position and size (``data.comparison_holds``); as ``loss_kin``, the candidates
+        of a frame with a position weighing ``POSITION_WEIGHT`` (the fourth of
+        ``comparisons``, (M,) bool)."""
         if comparisons is None:
             return out["score"].new_zeros(())
-        _, holds, known = comparisons
-        return self._bce(out, "compare_logit", holds, known, comparison_count)
+        _, holds, known, positioned = comparisons
+        weight = 1.0 + (self.POSITION_WEIGHT - 1.0) * positioned.to(out["score"].dtype)
+        return self._bce(out, "compare_logit", holds, known, comparison_count, weight)
+
+    # A frame with a position is one in ten, its like objects one in thirty: at weight 1 the
+    # comparison learned the sizes and not the positions (ds1000, full, seed 0: AUC among like
+    # objects 0.66 for sizes, 0.50 for positions, although its own fraction-right-of feature
+    # orders them at 0.93 to 0.99).
+    POSITION_WEIGHT = 8.0
 
     @staticmethod
-    def _bce(out, key, labels, known, count):
-        """Mean BCE of ``out[key]`` over the ``known`` candidates, scaled to the global batch's
-        ``count`` of them (None: this batch's own).  0 without the head or a known one."""
+    def _bce(out, key, labels, known, count, weight=None):
+        """BCE of ``out[key]`` over the ``known`` candidates (weighted by ``weight``, (M,),
+        where given), summed and divided by the global batch's ``count`` of them (None: this
+        batch's own), so that a batch split over processes adds up to the whole.  0 without
+        the head or a known one."""
         zero = out["score"].new_zeros(())
         if key not in out or not known.any():
             return zero
-        bce = F.binary_cross_entropy_with_logits(out[key][known], labels[known].to(zero.dtype))
-        return bce * (1.0 if count is None else float(known.sum()) / count)
+        bce = F.binary_cross_entropy_with_logits(out[key][known], labels[known].to(zero.dtype),
+                                                 reduction="none")
+        if weight is not None:
+            bce = bce * weight[known]
+        return bce.sum() / (float(known.sum()) if count is None else count)
 
     def forward(self, out, owner, target, source, seeds=None, pairs=None,
                 neg_has=None, box_count=None, landmarks=None,

@@ -220,7 +220,7 @@ class MTCMAB(nn.Module):
         v = F.normalize(self.visual(vis_in), dim=1)  # (M, E)
         if self.landmark_relation is not None or self.kin is not None:
             if keys is None and keep is not None:
-                raise ValueError("the landmark relation and the kin comparison need keys: v of "
+                raise ValueError("the landmark relation or kin comparison needs keys: v of "
                                  "every candidate")
             keys = v.detach() if keys is None else keys
         if self.landmark_relation is not None:

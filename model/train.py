@@ -210,7 +210,7 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
                                relations=(batch["holds"], batch["holds_known"]),
                                relation_count=framed * share,
                                comparisons=((batch["like"], batch["compare"],
-                                             batch["compare_known"])
+                                             batch["compare_known"], batch["compare_position"])
                                             if cfg.kin_comparison else None),
                                comparison_count=framed * share)
             opt.zero_grad()

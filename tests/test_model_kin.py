@@ -60,6 +60,9 @@ def test_like_and_holds_together_are_the_resolver(sets):
     assert batch["like"].tolist() == sum((like_objects(s) for s in seen[:6]), [])
     assert batch["compare"].tolist() == sum((comparison_holds(s) for s in seen[:6]), [])
     assert bool(batch["compare_known"].all())
+    assert batch["compare_position"].tolist() == sum(
+        ([bool(s.instruction["frame"].get("position"))] * len(s.scene["objects"])
+         for s in seen[:6]), [])
     assert "like" not in collate(seen[:6], sets)  # only training asks for them
 
 
@@ -116,7 +119,7 @@ def test_j_kin_and_j_cmp_teach_the_rightmost_of_a_kind():
         keys, box, words, holds, like = task()
         logit, member = head(keys, box, owner, words, two)
         out = {"score": torch.zeros(B * n), "compare_logit": logit, "kin_logit": member}
-        labels = (like, holds, known)
+        labels = (like, holds, known, known)  # every frame has a position
         value = loss.loss_kin(out, labels) + loss.loss_cmp(out, labels)
         opt.zero_grad()
         value.backward()
@@ -127,6 +130,27 @@ def test_j_kin_and_j_cmp_teach_the_rightmost_of_a_kind():
     right = float(((logit > 0) == holds)[like].float().mean())
     assert right > 0.9, right
     assert float(((member > 0) == like).float().mean()) > 0.95
+
+
+def test_positions_weigh_more_and_a_split_batch_adds_up():
+    """J_cmp weighs a position frame's candidates POSITION_WEIGHT times; summed over two
+    processes with the global count it equals the whole batch's; J_kin is unweighted."""
+    _, loss = build(ModelConfig(kin_comparison=1.0))
+    gen = torch.Generator().manual_seed(0)
+    logit = torch.randn(12, generator=gen)
+    holds = torch.rand(12, generator=gen) > 0.5
+    known = torch.tensor([1] * 3 + [0] * 3 + [1] * 6, dtype=torch.bool)
+    positioned = torch.tensor([0] * 9 + [1] * 3, dtype=torch.bool)
+    out = {"score": logit, "compare_logit": logit, "kin_logit": logit}
+    bce = F.binary_cross_entropy_with_logits(logit, holds.float(), reduction="none")
+    weight = torch.where(positioned, loss.POSITION_WEIGHT, 1.0)
+    whole = loss.loss_cmp(out, (holds, holds, known, positioned))
+    assert torch.isclose(whole, (bce * weight)[known].sum() / known.sum())
+    assert torch.isclose(loss.loss_kin(out, (holds, holds, known, positioned)), bce[known].mean())
+    parts = sum(loss.loss_cmp({k: v[c] for k, v in out.items()},
+                              (holds[c], holds[c], known[c], positioned[c]), 9)
+                for c in (slice(0, 6), slice(6, 12)))
+    assert torch.isclose(parts, whole)
 
 
 def test_the_mined_sub_batch_scores_as_the_full_batch(sets):
@@ -140,10 +164,11 @@ def test_the_mined_sub_batch_scores_as_the_full_batch(sets):
         cut = forward(model, b, keep, keys)
         assert torch.allclose(full["score"][keep], cut["score"], atol=1e-6)
         assert torch.allclose(full["compare_logit"], cut["compare_logit"], atol=1e-6)
-        with pytest.raises(ValueError, match="need keys"):
+        with pytest.raises(ValueError, match="needs keys"):
             forward(model, b, keep)
         losses = crit(cut, small["owner"], None, small["source"], pairs=pairs,
-                      comparisons=(b["like"], b["compare"], b["compare_known"]))
+                      comparisons=(b["like"], b["compare"], b["compare_known"],
+                                   b["compare_position"]))
     assert losses["kin"] > 0 and losses["cmp"] > 0
 
 
