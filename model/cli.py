@@ -172,6 +172,9 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--kin-comparison", type=float, default=mdef.kin_comparison,
                    dest="kin_comparison", help="weight of J_kin and J_cmp: adds the comparison "
                    "among like objects (\"the rightmost tube\"; model/kin.py); 0 = off")
+    p.add_argument("--kin-position-weight", type=float, default=mdef.kin_position_weight,
+                   dest="kin_position_weight", help="J_cmp's weight on a frame with a position "
+                   "(model/config.py)")
     p.add_argument("--language-source", type=float, default=mdef.language_source,
                    dest="language_source", help="weight of J_lsrc, the source from the "
                    "instruction alone (model/loss.py); 0 = the paper's five terms")
@@ -199,7 +202,8 @@ def _model_kw(args) -> tuple[dict, dict]:
              "landmark_attention": args.landmark_attention,
              "landmark_relation": args.landmark_relation,
              "negation_relation": args.negation_relation,
-             "kin_comparison": args.kin_comparison, **widths},
+             "kin_comparison": args.kin_comparison,
+             "kin_position_weight": args.kin_position_weight, **widths},
             {"lr": args.lr, "betas": args.betas, "weight_decay": args.weight_decay,
              "lr_schedule": args.lr_schedule,
              "text_encoder": args.text_encoder, "backbone": args.backbone,

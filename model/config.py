@@ -64,6 +64,9 @@ class ModelConfig:
     # the described kind ("the rightmost tube", "the small bottle").  A position among like
     # objects was the worst-scoring case (ds1000x6, LAB, seed 0: 37 % of 269, below a guess
     # among them).  Off by default: not in the paper, and it learns only from templated frames
+    kin_position_weight: float = 8.0  # J_cmp's weight on the candidates of a frame with a
+    # position: one frame in ten has one, one in thirty among like objects, and the sizes (one
+    # in five) otherwise set what the comparison learns first (README, single runs)
     input_dropout: float = 0.0  # dropout on o_t, o_c and o_l before the perception MLPs
     margin: float = 0.2  # triplet / hinge margin on cosine similarities
     branch_loss: str = "triplet"  # J_l/J_t/J_c form; see loss.MTCMLoss ("embedding", the hinge
@@ -89,9 +92,10 @@ class ModelConfig:
         if self.relation_head and self.landmark_relation:
             raise ValueError("relation_head and landmark_relation are two relation heads: "
                              "choose one")
-        if min(self.landmark_relation, self.landmark_attention, self.kin_comparison) < 0:
-            raise ValueError("landmark_relation, landmark_attention and kin_comparison are "
-                             "loss weights: they must be >= 0")
+        if min(self.landmark_relation, self.landmark_attention, self.kin_comparison,
+               self.kin_position_weight) < 0:
+            raise ValueError("landmark_relation, landmark_attention, kin_comparison and "
+                             "kin_position_weight are loss weights: they must be >= 0")
         if self.variant not in VARIANTS:
             raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {self.variant!r}")
 

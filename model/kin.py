@@ -15,7 +15,7 @@ gets its own membership, so that "no tube lies right of me" is a weighted count:
 - comparison: for each candidate, the membership-weighted mean over the other candidates of
   their geometry relative to it (``relations.geometry``: offsets, log-area ratio and the
   fractions right of, below and larger than it), their weighted count, its own membership and
-  log-area, with the comparison phrase, to a logit trained by J_cmp against the scene graph
+  log-area, with the comparison words (``Bilinear``), to a logit trained by J_cmp against the scene graph
   (``data.comparison_holds``: "rightmost" by ``position_holders``, a size by the object's own
   size class);
 - the score gains ``alpha * sigmoid(logit)``, the logit detached, as the landmark relation's
@@ -33,6 +33,25 @@ OWN = 3  # weighted count of the others, own membership, own log-area
 WORDS = 3  # pooled phrases for the comparison: one alone learned the sizes, not the positions
 
 
+class Bilinear(nn.Module):
+    """logit = w(words) . phi(geometry) + b(words): the words choose which comparison counts.
+    An MLP over the two concatenated had to find that product itself and did not (ds1000, full,
+    5 epochs: AUC among like objects 0.50 for positions); trained alone on v of a finished run
+    and ds1000x6's position frames, the MLP stayed at chance for three epochs (0.46-0.49 on
+    test, then 0.68, 0.83, 0.91), this form reached 0.88 after two (0.59, 0.88, 0.91, 0.93)."""
+
+    def __init__(self, geom: int, words: int, hidden: int, rank: int = 32):
+        super().__init__()
+        self.phi = nn.Sequential(nn.Linear(geom, hidden), nn.ReLU(), nn.Linear(hidden, rank))
+        self.gate = nn.Linear(words, rank + 1)
+        self.geom = geom
+
+    def forward(self, x):
+        """x (M, geom + words) -> (M, 1)."""
+        g = self.gate(x[:, self.geom:])  # (M, rank + 1)
+        return ((g[:, :-1] * self.phi(x[:, : self.geom])).sum(1) + g[:, -1]).unsqueeze(1)
+
+
 class KinComparison(nn.Module):
     def __init__(self, text_dim: int, embed_dim: int, hidden: int = 64):
         super().__init__()
@@ -43,10 +62,7 @@ class KinComparison(nn.Module):
         # Cosines lie in [-1, 1]: a sigmoid over them needs a scale to say yes or no.
         self.log_scale = nn.Parameter(torch.tensor(2.3))  # e^2.3 = 10
         self.offset = nn.Parameter(torch.tensor(0.0))
-        self.compare = nn.Sequential(nn.Linear(GEOM + OWN + WORDS * 2 * hidden, hidden),
-                                     nn.ReLU(),
-                                     nn.Linear(hidden, hidden), nn.ReLU(),
-                                     nn.Linear(hidden, 1))
+        self.compare = Bilinear(GEOM + OWN, WORDS * 2 * hidden, hidden)
         self.alpha = nn.Parameter(torch.tensor(-0.43))  # softplus(-0.43) = 0.5
 
     def read(self, tokens, lengths):

@@ -29,8 +29,9 @@ class MTCMLoss(nn.Module):
     whose gradient at that point still separates."""
 
     def __init__(self, weights: dict, margin: float, branch_form: str = "triplet",
-                 negative_k: str = "instruction"):
+                 negative_k: str = "instruction", position_weight: float = 8.0):
         super().__init__()
+        self.position_weight = position_weight  # J_cmp's weight on a position frame (loss_cmp)
         if branch_form not in BRANCH_FORMS:
             raise ValueError(f"branch_form must be one of {', '.join(BRANCH_FORMS)}, "
                              f"got {branch_form!r}")
@@ -175,19 +176,13 @@ class MTCMLoss(nn.Module):
     def loss_cmp(self, out, comparisons=None, comparison_count=None):
         """Not in the paper: binary cross-entropy of the kin comparison's logit against the
         frame's position and size (``data.comparison_holds``); as ``loss_kin``, the candidates
-        of a frame with a position weighing ``POSITION_WEIGHT`` (the fourth of
-        ``comparisons``, (M,) bool)."""
+        of a frame with a position weighing ``position_weight`` (the fourth of
+        ``comparisons``, (M,) bool; ``ModelConfig.kin_position_weight``)."""
         if comparisons is None:
             return out["score"].new_zeros(())
         _, holds, known, positioned = comparisons
-        weight = 1.0 + (self.POSITION_WEIGHT - 1.0) * positioned.to(out["score"].dtype)
+        weight = 1.0 + (self.position_weight - 1.0) * positioned.to(out["score"].dtype)
         return self._bce(out, "compare_logit", holds, known, comparison_count, weight)
-
-    # A frame with a position is one in ten, its like objects one in thirty: at weight 1 the
-    # comparison learned the sizes and not the positions (ds1000, full, seed 0: AUC among like
-    # objects 0.66 for sizes, 0.50 for positions, although its own fraction-right-of feature
-    # orders them at 0.93 to 0.99).
-    POSITION_WEIGHT = 8.0
 
     @staticmethod
     def _bce(out, key, labels, known, count, weight=None):

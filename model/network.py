@@ -257,4 +257,5 @@ def build(cfg: ModelConfig):
     weights["lm"] = cfg.landmark_attention
     weights["rel"] = cfg.landmark_relation
     weights["kin"] = weights["cmp"] = cfg.kin_comparison
-    return MTCMAB(cfg), MTCMLoss(weights, cfg.margin, cfg.branch_loss, cfg.negative_k)
+    return MTCMAB(cfg), MTCMLoss(weights, cfg.margin, cfg.branch_loss, cfg.negative_k,
+                                 cfg.kin_position_weight)

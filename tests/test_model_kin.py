@@ -133,7 +133,7 @@ def test_j_kin_and_j_cmp_teach_the_rightmost_of_a_kind():
 
 
 def test_positions_weigh_more_and_a_split_batch_adds_up():
-    """J_cmp weighs a position frame's candidates POSITION_WEIGHT times; summed over two
+    """J_cmp weighs a position frame's candidates position_weight times; summed over two
     processes with the global count it equals the whole batch's; J_kin is unweighted."""
     _, loss = build(ModelConfig(kin_comparison=1.0))
     gen = torch.Generator().manual_seed(0)
@@ -143,7 +143,7 @@ def test_positions_weigh_more_and_a_split_batch_adds_up():
     positioned = torch.tensor([0] * 9 + [1] * 3, dtype=torch.bool)
     out = {"score": logit, "compare_logit": logit, "kin_logit": logit}
     bce = F.binary_cross_entropy_with_logits(logit, holds.float(), reduction="none")
-    weight = torch.where(positioned, loss.POSITION_WEIGHT, 1.0)
+    weight = torch.where(positioned, loss.position_weight, 1.0)
     whole = loss.loss_cmp(out, (holds, holds, known, positioned))
     assert torch.isclose(whole, (bce * weight)[known].sum() / known.sum())
     assert torch.isclose(loss.loss_kin(out, (holds, holds, known, positioned)), bce[known].mean())
@@ -177,10 +177,14 @@ def test_settings_reach_the_run_and_bad_ones_are_refused(tiny, tmp_path, capsys)
     from model.train import load_checkpoint
     with pytest.raises(ValueError, match="must be >= 0"):
         ModelConfig(kin_comparison=-1.0)
+    with pytest.raises(ValueError, match="must be >= 0"):
+        ModelConfig(kin_position_weight=-1.0)
     assert mtcm(["train", str(tiny), "--out", str(tmp_path / "r"), "--epochs", "1",
-                 "--batch-size", "4", "--kin-comparison", "1", "--quiet"]) == 0
+                 "--batch-size", "4", "--kin-comparison", "1", "--kin-position-weight", "2",
+                 "--quiet"]) == 0
     model, cfg, _, ck = load_checkpoint(tmp_path / "r" / "best.pt")
     assert cfg.kin_comparison == 1.0 and model.kin is not None
+    assert cfg.kin_position_weight == 2.0 and build(cfg)[1].position_weight == 2.0
     assert ck["history"][0]["loss_kin"] > 0 and ck["history"][0]["loss_cmp"] > 0
     assert mtcm(["eval", str(tmp_path / "r" / "best.pt"), str(tiny), "--split", "val"]) == 0
     from model.predictor import Predictor
