@@ -36,9 +36,10 @@ WORDS = 3  # pooled phrases for the comparison: one alone learned the sizes, not
 class Bilinear(nn.Module):
     """logit = w(words) . phi(geometry) + b(words): the words choose which comparison counts.
     An MLP over the two concatenated had to find that product itself and did not (ds1000, full,
-    5 epochs: AUC among like objects 0.50 for positions); trained alone on v of a finished run
-    and ds1000x6's position frames, the MLP stayed at chance for three epochs (0.46-0.49 on
-    test, then 0.68, 0.83, 0.91), this form reached 0.88 after two (0.59, 0.88, 0.91, 0.93)."""
+    5 epochs: AUC among like objects 0.50 for positions).  Trained alone on v of a finished run
+    and ds1000x6's position frames (``benchmarks/train_kin_alone.py``), the MLP stayed near
+    chance for three epochs (test 0.46, 0.49, 0.49, then 0.68, 0.83, 0.91), this form reached
+    0.85 after two (0.62, 0.85, 0.92, 0.91)."""
 
     def __init__(self, geom: int, words: int, hidden: int, rank: int = 32):
         super().__init__()
