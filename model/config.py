@@ -63,10 +63,12 @@ class ModelConfig:
     # loss_cmp); > 0 adds kin.KinComparison, which compares each candidate with the others of
     # the described kind ("the rightmost tube", "the small bottle").  A position among like
     # objects was the worst-scoring case (ds1000x6, LAB, seed 0: 37 % of 269, below a guess
-    # among them).  Off by default: not in the paper, and it learns only from templated frames
+    # among them).  full, 5 epochs on ds1000, seeds 0-1: 81.03, 79.95 % against 79.87, 78.96
+    # (paired p = 0.049), positions among like objects on ds1000x6's test split 66.2 % against
+    # 40.5 (README).  Off by default: not in the paper, and it learns only from templated frames
     kin_position_weight: float = 8.0  # J_cmp's weight on the candidates of a frame with a
-    # position: one frame in ten has one, one in thirty among like objects, and the sizes (one
-    # in five) otherwise set what the comparison learns first (README, single runs)
+    # position: one frame in ten has one, one in thirty among like objects, against one in five
+    # with a size.  The measured runs used 8; 1 with the bilinear head is not measured
     input_dropout: float = 0.0  # dropout on o_t, o_c and o_l before the perception MLPs
     margin: float = 0.2  # triplet / hinge margin on cosine similarities
     branch_loss: str = "triplet"  # J_l/J_t/J_c form; see loss.MTCMLoss ("embedding", the hinge
