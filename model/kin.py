@@ -1,10 +1,10 @@
 """Comparison among the objects of the described kind (not in the paper): "the rightmost tube
 in the bottom right box", "the small bottle".
 
-Where the errors are (README): with LAB at 83.8 % on ds1000x6's test split, a position that
-picks the target among like objects was right 37 % of the time, below a guess among them
-(47 %), and a size among like objects 54 % (a guess: 47 %); alone of its kind either was right
-92 % to 95 % of the time.  Scoring one candidate at a time cannot compare it with the others
+Where the errors are (README, ``benchmarks/among_like.py``): with LAB at 83.8 % on ds1000x6's
+test split, a position that picks the target among like objects was right 37.9 % of the time,
+below a guess among them (46.9 %), and a size among like objects 50.6 % (a guess: 47.6 %);
+alone of its kind they were right 94.8 % and 90.0 % of the time.  Scoring one candidate at a time cannot compare it with the others
 of its kind.  The landmark relation taught positions (64e07bb, reverted) looked for the like
 objects with a softmax over the candidates, one mass shared among them.  Here each candidate
 gets its own membership, so that "no tube lies right of me" is a weighted count:
@@ -15,11 +15,14 @@ gets its own membership, so that "no tube lies right of me" is a weighted count:
 - comparison: for each candidate, the membership-weighted mean over the other candidates of
   their geometry relative to it (``relations.geometry``: offsets, log-area ratio and the
   fractions right of, below and larger than it), their weighted count, its own membership and
-  log-area, with the comparison words (``Bilinear``), to a logit trained by J_cmp against the scene graph
-  (``data.comparison_holds``: "rightmost" by ``position_holders``, a size by the object's own
-  size class);
+  log-area, read with the comparison words (``Bilinear``) into a logit trained by J_cmp
+  against the scene graph (``data.comparison_holds``: "rightmost" by ``position_holders``, a
+  size by the object's own size class);
 - the score gains ``alpha * sigmoid(logit)``, the logit detached, as the landmark relation's
   bonus: a frame without a position or size teaches "every candidate holds".
+
+Measured (README, two seeds, full, 5 epochs on ds1000): positions among like objects 66.2 %
+against 40.5 % on ds1000x6's test split, the total +1.08 points on ds1000's.
 """
 from __future__ import annotations
 
