@@ -7,7 +7,8 @@ below a guess among them (46.9 %), and a size among like objects 50.6 % (a guess
 alone of its kind they were right 94.8 % and 90.0 % of the time.  Scoring one candidate at a
 time cannot compare it with the others of its kind.  The landmark relation taught positions
 (64e07bb, reverted) looked for the like objects with a softmax over the candidates, one mass
-shared among them.  Here each candidate gets its own membership, so that "no tube lies right of me" is a weighted count:
+shared among them.  Here each candidate gets its own membership, so that "no tube lies right
+of me" is a weighted count:
 
 - membership: the sigmoid of a candidate's cosine to a kind query in the joint space, keys
   the candidates' v (detached, as the landmark relation's), trained by J_kin against the
