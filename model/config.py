@@ -62,7 +62,7 @@ class ModelConfig:
     kin_comparison: float = 0.0  # weight of J_kin and J_cmp (loss.MTCMLoss.loss_kin,
     # loss_cmp); > 0 adds kin.KinComparison, which compares each candidate with the others of
     # the described kind ("the rightmost tube", "the small bottle").  A position among like
-    # objects was the worst-scoring case (ds1000x6, LAB, seed 0: 37 % of 269, below a guess
+    # objects was the worst-scoring case (ds1000x6, LAB, seed 0: 37.9 % of 269, below a guess
     # among them).  full, 5 epochs on ds1000, seeds 0-1: 81.03, 79.95 % against 79.87, 78.96
     # (paired p = 0.049), positions among like objects on ds1000x6's test split 66.2 % against
     # 40.5 (README).  Off by default: not in the paper, and it learns only from templated frames

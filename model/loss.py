@@ -166,8 +166,8 @@ class MTCMLoss(nn.Module):
         """Not in the paper: binary cross-entropy of the kin comparison's membership logit
         (``kin.KinComparison``) against the objects the frame fits without its position and
         size (``data.like_objects``), on every candidate of the samples with a frame.
-        ``comparisons`` = (like, holds, known), each (M,); ``comparison_count``: as
-        ``relation_count``."""
+        ``comparisons`` = (like, holds, known, positioned), each (M,) over every candidate of
+        the batch (``data.collate`` with ``kin``); ``comparison_count``: as ``relation_count``."""
         if comparisons is None:
             return out["score"].new_zeros(())
         like, _, known, _ = comparisons
