@@ -83,7 +83,8 @@ def test_losses_and_same_image_negatives(sets):
     assert build(ModelConfig(variant="lab+tab"))[1].weights == {"c": 0.0, "t": 1.0, "l": 1.0,
                                                                 "p": 1.0, "src": 0.1,
                                                                 "lsrc": 1.0, "lm": 0.0,
-                                                                "rel": 0.0}
+                                                                "rel": 0.0, "kin": 0.0,
+                                                                "cmp": 0.0}
 
 
 def test_mined_sub_batch_gives_the_full_batch_loss(sets):
