@@ -1,6 +1,8 @@
 """Pictures of what the model looked at: the nCAB attention over each candidate's context, the
 chosen (magenta) and true (green) boxes, the candidate a relation head's landmark query weighs
-most (orange, where the model has one), and a saliency over the instruction's sub-word tokens.
+most (orange, where the model has one), the candidates the kin comparison takes to be of the
+described kind (cyan, membership above one half, where the model has one), and a saliency over
+the instruction's sub-word tokens.
 
 Token saliency: LAB's own attention acts on the Bi-LSTM's hidden state, not on tokens, so the
 per-token picture is gradient x input of the chosen candidate's score with respect to each
@@ -21,6 +23,7 @@ from .features import context_box
 from .train import encoder_kw, load_checkpoint, load_sets
 
 HEAT = np.array([255, 40, 40], dtype=np.float32)
+KIN = (0, 190, 255)
 
 
 def _font(size):
@@ -55,12 +58,16 @@ def explain(checkpoint, root, out: str | Path, split: str | None = "test", n: in
         if "landmark_logp" in res:
             p = res["landmark_logp"].detach().exp()
             look = (int(torch.argmax(p)), float(p.max()))
+        kin = None
+        if "kin_logit" in res:  # which candidates are of the kind, and does the chosen hold
+            kin = ((res["kin_logit"].detach() > 0).nonzero().flatten().tolist(),
+                   float(torch.sigmoid(res["compare_logit"].detach()[top])))
         paths.append(_draw(Dataset(root), s, res["a_c"].detach().numpy(), top, tcfg.delta_c,
-                           words, sal, out, look))
+                           words, sal, out, look, kin))
     return paths
 
 
-def _draw(ds, s, a_c, top, delta_c, words, sal, out: Path, look=None) -> Path:
+def _draw(ds, s, a_c, top, delta_c, words, sal, out: Path, look=None, kin=None) -> Path:
     scene = s.scene
     with Image.open(ds.image_path(scene)) as im:
         img = im.convert("RGB")
@@ -83,12 +90,15 @@ def _draw(ds, s, a_c, top, delta_c, words, sal, out: Path, look=None) -> Path:
         if x + width > pic.width:
             lines, x = lines + 1, 4
         x += width
-    canvas = Image.new("RGB", (pic.width, pic.height + 20 * lines + 30), "white")
+    canvas = Image.new("RGB", (pic.width, pic.height + 20 * lines + 30 + 20 * bool(kin)),
+                       "white")
     canvas.paste(pic, (0, 0))
     d = ImageDraw.Draw(canvas)
-    # The landmark query's box sits 3 px outside the others: it is often the target itself.
+    # The landmark query's box sits 3 px outside the others, the kind's 6 px: often the
+    # target is the landmark's pick and of its own kind.
     marks = [(s.target, (0, 200, 0), 0), (top, (255, 0, 220), 0)]
     marks += [(look[0], (255, 150, 0), 3)] if look else []
+    marks += [(i, KIN, 6) for i in kin[0]] if kin else []
     for idx, colour, out_by in marks:
         x, y, w, h = (v * k for v in scene["objects"][idx]["bbox"])
         d.rectangle([x - out_by, y - out_by, x + w - 1 + out_by, y + h - 1 + out_by],
@@ -107,6 +117,9 @@ def _draw(ds, s, a_c, top, delta_c, words, sal, out: Path, look=None) -> Path:
            f"target {scene['objects'][s.target]['object_id']} (green)"
            + (f", landmark query on {scene['objects'][look[0]]['object_id']} (orange, "
               f"p = {look[1]:.2f})" if look else ""), fill=(0, 0, 0), font=font)
+    if kin:
+        d.text((4, y + 44), f"{len(kin[0])} of the described kind (cyan); the chosen holds the "
+               f"comparison among them with p = {kin[1]:.2f}", fill=(0, 0, 0), font=font)
     path = out / f"{s.instruction['instruction_id']}.png"
     canvas.save(path)
     return path

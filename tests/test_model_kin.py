@@ -200,3 +200,23 @@ def test_settings_reach_the_run_and_bad_ones_are_refused(tiny, tmp_path, capsys)
                  "--kin-comparison", "-1", "--quiet"]) == 2
     assert "must be >= 0" in capsys.readouterr().err
     assert not (tmp_path / "c").exists()
+
+
+def test_explain_draws_the_described_kind(tiny, tmp_path):
+    """The membership's offset pushed to either end: every candidate boxed in cyan, or none,
+    and the caption counts them."""
+    import numpy as np
+    from PIL import Image
+    from model.cli import main as mtcm
+    from model.explain import KIN, explain
+    assert mtcm(["train", str(tiny), "--out", str(tmp_path / "r"), "--epochs", "1",
+                 "--batch-size", "4", "--kin-comparison", "1", "--quiet"]) == 0
+    ck = torch.load(tmp_path / "r" / "best.pt", weights_only=False)
+    cyan = {}
+    for offset in (-50.0, 50.0):
+        ck["model"]["kin.offset"] = torch.tensor(offset)
+        torch.save(ck, tmp_path / f"{offset}.pt")
+        pics = explain(tmp_path / f"{offset}.pt", tiny, tmp_path / str(offset), split="val", n=2)
+        cyan[offset] = [int((np.asarray(Image.open(p).convert("RGB")) == KIN).all(-1).sum())
+                        for p in pics]
+    assert cyan[-50.0] == [0, 0] and min(cyan[50.0]) > 100, cyan
