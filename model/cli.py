@@ -6,6 +6,7 @@
     mtcm experiment DATASET... --out DIR [--seeds 5 --variants mtcm,lab,lab+tab,full
                                           --delta-c 0,50,100 --jobs 2]
     mtcm explain CHECKPOINT DATASET --out DIR [--split test --n 8]
+    mtcm compare BASE_EXPERIMENT NEW_EXPERIMENT [--out compare.md]
     mtcm import-pfnpic PFN_PIC_DATASET_DIR --out DIR [--lang en]
     mtcm adapt-vision DATASET... --out lite0-adapted.pth [--epochs 4 --seed 0]
 """
@@ -81,6 +82,19 @@ def _experiment(args) -> int:
                         args.epochs, args.preset, args.split, progress=not args.quiet,
                         model_kw=model_kw, train_kw=train_kw, jobs=args.jobs)
     print(f"mtcm experiment: {len(rows)} runs; tables in {args.out}/tables.md and results.csv")
+    return 0
+
+
+def _compare(args) -> int:
+    from .compare import compare, markdown
+    table = compare(args.base, args.new)
+    text = markdown(table, args.base, args.new)
+    print(text, end="")
+    if args.out:
+        from pathlib import Path
+        Path(args.out).write_text(text)
+        table.to_csv(Path(args.out).with_suffix(".csv"), index=False)
+        print(f"mtcm compare: wrote {args.out} and {Path(args.out).with_suffix('.csv')}")
     return 0
 
 
@@ -266,6 +280,13 @@ def parser() -> argparse.ArgumentParser:
     _model_options(p)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(fn=_experiment)
+    p = sub.add_parser("compare", allow_abbrev=False,
+                       help="two experiments paired by seed: is the change above seed noise?")
+    p.add_argument("base", help="experiment folder (or its results.csv) without the change")
+    p.add_argument("new", help="experiment folder (or its results.csv) with it")
+    p.add_argument("--out", default=None, metavar="FILE.md",
+                   help="also write the table there, and its rows beside it as .csv")
+    p.set_defaults(fn=_compare)
     p = sub.add_parser("adapt-vision", allow_abbrev=False,
                        help="fine-tune EfficientNet-Lite0 on the datasets' object labels")
     p.add_argument("datasets", nargs="+")
