@@ -63,9 +63,10 @@ class ModelConfig:
     # loss_cmp); > 0 adds kin.KinComparison, which compares each candidate with the others of
     # the described kind ("the rightmost tube", "the small bottle").  A position among like
     # objects was the worst-scoring case (ds1000x6, LAB, seed 0: 37.9 % of 269, below a guess
-    # among them).  full, 5 epochs on ds1000, seeds 0-1: 81.03, 79.95 % against 79.87, 78.96
-    # (paired p = 0.049), positions among like objects on ds1000x6's test split 66.2 % against
-    # 40.5 (README).  Off by default: not in the paper, and it learns only from templated frames
+    # among them).  full, 5 epochs on ds1000, seeds 0-3 paired: positions among like objects
+    # on ds1000x6's test split 69.0 % against 42.2 (p = 0.002), sizes 53.7 against 45.6, the
+    # total +1.39 points, within seed noise (p = 0.32), positions alone of their kind -4.9
+    # (README).  Off by default: not in the paper, and it learns only from templated frames
     kin_position_weight: float = 8.0  # J_cmp's weight on the candidates of a frame with a
     # position: one frame in ten has one, one in thirty among like objects, against one in five
     # with a size.  The measured runs used 8; 1 with the bilinear head is not measured

@@ -22,8 +22,9 @@ of me" is a weighted count:
 - the score gains ``alpha * sigmoid(logit)``, the logit detached, as the landmark relation's
   bonus: a frame without a position or size teaches "every candidate holds".
 
-Measured (README, two seeds, full, 5 epochs on ds1000): positions among like objects 66.2 %
-against 40.5 % on ds1000x6's test split, the total +1.08 points on ds1000's.
+Measured (README, four seeds paired, full, 5 epochs on ds1000): positions among like objects
+69.0 % against 42.2 % on ds1000x6's test split, sizes 53.7 against 45.6, the total +1.39 points
+on ds1000's (within seed noise), positions alone of their kind -4.9.
 """
 from __future__ import annotations
 
