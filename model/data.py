@@ -3,7 +3,7 @@ features only."""
 from __future__ import annotations
 
 import random
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -21,6 +21,9 @@ class Sample:
     # Instructions of the same image that name another object and do not fit this target
     # (J_p's instruction negative, ``negative_instructions``).
     negatives: tuple[str, ...] = ()
+    # What ``collate`` derives from the sample alone (its labels, its feature rows), kept after
+    # the first batch: the scene-graph labels cost about 7 % of a training step when redone.
+    memo: dict = field(default_factory=dict, repr=False, compare=False)
 
 
 class FeatureSet:
@@ -31,6 +34,20 @@ class FeatureSet:
         self.feats = store.load()
         self.scenes = store.ds.scene_index()
         self.index = index
+        self._tables: dict[str, tuple] = {}
+
+    def table(self, kind: str) -> tuple[dict, torch.Tensor]:
+        """The row of each (scene, object) key and ``feats[kind]`` stacked, as stored (float16
+        for the cached maps), so that a batch is one gather and not a stack of many small
+        arrays (which took half of ``collate``).  Rebuilt when ``feats[kind]`` is replaced."""
+        src = self.feats[kind]
+        hit = self._tables.get(kind)
+        if hit is None or hit[0] is not src:
+            keys = list(src)
+            hit = (src, {k: i for i, k in enumerate(keys)},
+                   torch.from_numpy(np.stack([np.asarray(src[k]) for k in keys])))
+            self._tables[kind] = hit
+        return hit[1], hit[2]
 
     def samples(self, split: str | None) -> list[Sample]:
         records = []
@@ -177,52 +194,84 @@ def comparison_holds(s: Sample) -> list[bool] | None:
     return holds
 
 
+def _labels(s: Sample, negations: bool, kin: bool) -> dict[str, list[bool]]:
+    """The per-candidate labels of ``collate``, computed once per sample and setting."""
+    key = ("labels", negations, kin)
+    if key not in s.memo:
+        n = len(s.scene["objects"])
+        h = relation_holds(s, negations)
+        out = {"landmark": landmarks(s, negations), "holds": h or [False] * n,
+               "holds_known": [h is not None] * n}
+        if kin:
+            c = comparison_holds(s)
+            out.update(like=like_objects(s) or [False] * n, compare=c or [False] * n,
+                       compare_known=[c is not None] * n,
+                       compare_position=[bool((s.instruction.get("frame") or {})
+                                              .get("position"))] * n)
+        s.memo[key] = out
+    return s.memo[key]
+
+
+def _rows(s: Sample, fs: FeatureSet, kind: str) -> torch.Tensor:
+    """Rows of s's candidates in ``fs``'s ``kind`` table, in scene order, (n,)."""
+    index, _ = fs.table(kind)
+    hit = s.memo.get(("rows", kind))
+    if hit is None or hit[0] is not index:  # a table rebuilt (feats replaced) has new rows
+        hit = (index, torch.tensor([index[(s.scene["scene_id"], o["object_id"])]
+                                    for o in s.scene["objects"]]))
+        s.memo[("rows", kind)] = hit
+    return hit[1]
+
+
+def _gather(samples: list[Sample], sets: list[FeatureSet], kind: str) -> torch.Tensor:
+    """Every candidate's ``kind`` features as float32, (M, ...): one gather per dataset."""
+    which = torch.cat([torch.full((len(s.scene["objects"]),), s.dataset) for s in samples])
+    rows = torch.cat([_rows(s, sets[s.dataset], kind) for s in samples])  # (M,)
+    used = sorted({s.dataset for s in samples})
+    if len(used) == 1:
+        return sets[used[0]].table(kind)[1].index_select(0, rows).float()
+    first = sets[used[0]].table(kind)[1]
+    out = torch.empty((len(rows), *first.shape[1:]), dtype=torch.float32)
+    for d in used:
+        at = which == d
+        out[at] = sets[d].table(kind)[1].index_select(0, rows[at]).float()
+    return out
+
+
+LABELS = ("landmark", "holds", "holds_known")
+KIN_LABELS = ("like", "compare", "compare_known", "compare_position")
+
+
 def collate(samples: list[Sample], sets: list[FeatureSet],
             negations: bool = False, kin: bool = False) -> dict[str, torch.Tensor]:
     """``negations``: negation frames teach the landmark relation (``relation_holds``).
     ``kin``: the kin comparison's labels too (``like_objects``, ``comparison_holds``), which
-    only training reads."""
+    only training reads.  Candidates of a sample are contiguous and in scene order."""
     texts = [sets[s.dataset].feats["text"][s.instruction["instruction_id"]] for s in samples]
     tokens, lengths = _tokens(texts)
-    f_t, f_c, x_r, owner, slots, marks, holds, known = [], [], [], [], [], [], [], []
-    like, compare, compared, positioned = [], [], [], []
+    names = LABELS + (KIN_LABELS if kin else ())
+    labels = {k: [] for k in names}
+    owner, slots = [], []
     for b, s in enumerate(samples):
-        fs = sets[s.dataset].feats
-        if kin:
-            n, c = len(s.scene["objects"]), comparison_holds(s)
-            like += like_objects(s) or [False] * n
-            compare += c or [False] * n
-            compared += [c is not None] * n
-            positioned += [bool((s.instruction.get("frame") or {}).get("position"))] * n
-        marks += landmarks(s, negations)
-        h = relation_holds(s, negations)
-        holds += h or [False] * len(s.scene["objects"])
-        known += [h is not None] * len(s.scene["objects"])
-        for o in s.scene["objects"]:
-            key = (s.scene["scene_id"], o["object_id"])
-            f_t.append(fs["target"][key])
-            f_c.append(fs["context"][key])
-            x_r.append(fs["relation"][key])
-            owner.append(b)
-            slots.append(source_slot(s.scene, o["source_id"]))
-    labels = {}
-    if kin:
-        labels = {"like": torch.tensor(like, dtype=torch.bool),  # (M,) of the described kind
-                  "compare": torch.tensor(compare, dtype=torch.bool),  # (M,) holds position, size
-                  "compare_known": torch.tensor(compared, dtype=torch.bool),  # (M,) has a frame
-                  "compare_position": torch.tensor(positioned, dtype=torch.bool)}  # (M,) a position
-    return {**labels, "tokens": tokens,
+        for k, v in _labels(s, negations, kin).items():
+            labels[k] += v
+        owner += [b] * len(s.scene["objects"])
+        if "slots" not in s.memo:
+            s.memo["slots"] = [source_slot(s.scene, o["source_id"]) for o in s.scene["objects"]]
+        slots += s.memo["slots"]
+    # "like": of the described kind; "compare": holds the position and size; "compare_known":
+    # its sample has a frame; "compare_position": the frame has a position (each (M,)).
+    return {**{k: torch.tensor(v, dtype=torch.bool) for k, v in labels.items()},
+            "tokens": tokens,
             "lengths": lengths,
-            "f_t": torch.from_numpy(np.stack(f_t).astype(np.float32)),  # (M, Dt)
-            "f_c": torch.from_numpy(np.ascontiguousarray(np.stack(f_c), np.float32)),  # (M, C, h, w)
-            "x_r": torch.from_numpy(np.stack(x_r)),  # (M, R)
+            "f_t": _gather(samples, sets, "target"),  # (M, Dt)
+            "f_c": _gather(samples, sets, "context"),  # (M, C, h, w)
+            "x_r": _gather(samples, sets, "relation"),  # (M, R)
             "owner": torch.tensor(owner),  # (M,)
             "target": torch.tensor([s.target for s in samples]),  # (B,) index within the sample
             "source": torch.tensor([s.source for s in samples]),  # (B,)
             "slots": torch.tensor(slots),  # (M,) source slot of every candidate
-            "landmark": torch.tensor(marks, dtype=torch.bool),  # (M,) named as a landmark
-            "holds": torch.tensor(holds, dtype=torch.bool),  # (M,) fits the frame's relation
-            "holds_known": torch.tensor(known, dtype=torch.bool)}  # (M,) its sample has a frame
+            }
 
 
 def subset(batch: dict[str, torch.Tensor], keep: torch.Tensor) -> dict[str, torch.Tensor]:

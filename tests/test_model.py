@@ -39,6 +39,31 @@ def test_branch_shapes(sets):
     assert out["v"].shape == (M, cfg.embed_dim) and out["l"].shape == (B, cfg.embed_dim)
 
 
+def test_collate_gathers_each_candidates_own_features(tiny):
+    """collate gathers from stacked tables and keeps each sample's rows and labels: every
+    candidate must still get its own dataset's features, in scene order, also after a
+    dataset's features are replaced (perception_ceiling.py swaps in label features)."""
+    from model.train import load_sets
+    sets = load_sets([tiny, tiny], 50, progress=False)
+    a, b = sets[0].samples("train")[:3], sets[1].samples("train")[3:6]
+    collate(a + b, sets)  # fills the tables and the samples' memos
+    sets[1].feats["target"] = {k: v * 2 for k, v in sets[1].feats["target"].items()}
+    batch = collate(a + b, sets, kin=True)
+    expect_t, expect_c = [], []
+    for s in a + b:
+        for o in s.scene["objects"]:
+            key = (s.scene["scene_id"], o["object_id"])
+            expect_t.append(torch.from_numpy(sets[s.dataset].feats["target"][key]).float())
+            expect_c.append(torch.from_numpy(sets[s.dataset].feats["context"][key]).float())
+    assert torch.equal(batch["f_t"], torch.stack(expect_t))
+    assert torch.equal(batch["f_c"], torch.stack(expect_c)) and batch["f_c"].is_contiguous()
+    n_a = sum(len(s.scene["objects"]) for s in a)
+    assert not torch.equal(batch["f_t"][n_a:], collate(a + b, [sets[0], sets[0]])["f_t"][n_a:])
+    assert batch["owner"].tolist() == [i for i, s in enumerate(a + b)
+                                       for _ in s.scene["objects"]]
+    assert len(batch["like"]) == len(batch["owner"])
+
+
 def test_attention_in_unit_range_and_masks_features(sets):
     b = batch_of(sets)
     tab = TAB(b["f_t"].shape[1], 64, True)
