@@ -14,35 +14,29 @@ import argparse
 import sys
 from pathlib import Path
 
-import torch
 import torch.nn.functional as F
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from model.data import collate, comparison_holds, like_objects  # noqa: E402
-from model.train import encoder_kw, forward, load_checkpoint, load_sets  # noqa: E402
+from model.data import comparison_holds, like_objects  # noqa: E402
+from model.train import encoder_kw, load_checkpoint, load_sets  # noqa: E402
+from scored import per_sample  # noqa: E402  (beside this script)
 
 
-@torch.no_grad()
 def probe(model, samples, sets) -> dict[str, float]:
     member, pairs, first, score_first, guess = [], [0.0, 0], [], [], []
-    for i in range(0, len(samples), 64):
-        chunk = samples[i:i + 64]
-        b = collate(chunk, sets)
-        out = forward(model, b)
-        for n, s in enumerate(chunk):
-            idx = torch.nonzero(b["owner"] == n).squeeze(1)
-            like, holds = like_objects(s), comparison_holds(s)
-            member += [bool(m > 0) == k for m, k in zip(out["kin_logit"][idx], like)]
-            logit, score = out["compare_logit"][idx], out["score"][idx]
-            kin = [k for k, is_like in enumerate(like) if is_like]
-            yes = [float(logit[k]) for k in kin if holds[k]]
-            no = [float(logit[k]) for k in kin if not holds[k]]
-            pairs[0] += sum((a > c) + 0.5 * (a == c) for a in yes for c in no)
-            pairs[1] += len(yes) * len(no)
-            first.append(max(kin, key=lambda k: float(logit[k])) == s.target)
-            score_first.append(max(kin, key=lambda k: float(score[k])) == s.target)
-            guess.append(1 / len(kin))
+    for s, idx, out in per_sample(model, samples, sets):
+        like, holds = like_objects(s), comparison_holds(s)
+        member += [bool(m > 0) == k for m, k in zip(out["kin_logit"][idx], like)]
+        logit, score = out["compare_logit"][idx], out["score"][idx]
+        kin = [k for k, is_like in enumerate(like) if is_like]
+        yes = [float(logit[k]) for k in kin if holds[k]]
+        no = [float(logit[k]) for k in kin if not holds[k]]
+        pairs[0] += sum((a > c) + 0.5 * (a == c) for a in yes for c in no)
+        pairs[1] += len(yes) * len(no)
+        first.append(max(kin, key=lambda k: float(logit[k])) == s.target)
+        score_first.append(max(kin, key=lambda k: float(score[k])) == s.target)
+        guess.append(1 / len(kin))
     mean = lambda xs: sum(xs) / len(xs) if xs else float("nan")  # noqa: E731
     return {"n": len(first), "member": mean(member),
             "auc": pairs[0] / pairs[1] if pairs[1] else float("nan"), "first": mean(first),

@@ -30,10 +30,11 @@ import argparse
 
 import torch
 
-from model.data import Sample, collate, landmarks, relation_holds
-from model.train import encoder_kw, forward, load_checkpoint, load_sets
+from model.data import Sample, landmarks, relation_holds
+from model.train import encoder_kw, load_checkpoint, load_sets
 from scenegen.language.frames import Frame, resolve
 from scenegen.language.graph import SceneGraph
+from scored import per_sample  # beside this script
 
 
 def position_labels(s: Sample) -> tuple[list[bool], list[bool]]:
@@ -73,28 +74,23 @@ def wanted(s: Sample, kind: str) -> bool:
 def probe(model, samples, sets, kind: str = "landmarks") -> dict[str, float]:
     found, chance, right, first, guess = [], [], [], [], []
     pairs = [0.0, 0]  # candidate pairs (holds, does not) of one instruction: ordered right, all
-    for i in range(0, len(samples), 64):
-        chunk = samples[i:i + 64]
-        b = collate(chunk, sets)
-        out = forward(model, b)
-        for n, s in enumerate(chunk):
-            idx = torch.nonzero(b["owner"] == n).squeeze(1)
-            look = out["landmark_logp"][idx].clone()  # (N,)
-            look[s.target] = float("-inf")
-            marked, holds = labels(s, kind)
-            found.append(marked[int(look.argmax())])
-            chance.append(sum(marked) / (len(marked) - 1))
-            right.append(int(out["score"][idx].argmax()) == s.target)
-            if "relation_logit" in out:
-                logit = out["relation_logit"][idx]
-                yes = [float(v) for v, h in zip(logit, holds) if h]
-                no = [float(v) for v, h in zip(logit, holds) if not h]
-                pairs[0] += sum((a > b) + 0.5 * (a == b) for a in yes for b in no)
-                pairs[1] += len(yes) * len(no)
-                category = s.scene["objects"][s.target]["category"]
-                like = [n for n, o in enumerate(s.scene["objects"]) if o["category"] == category]
-                first.append(max(like, key=lambda n: float(logit[n])) == s.target)
-                guess.append(1 / len(like))
+    for s, idx, out in per_sample(model, samples, sets):
+        look = out["landmark_logp"][idx].clone()  # (N,)
+        look[s.target] = float("-inf")
+        marked, holds = labels(s, kind)
+        found.append(marked[int(look.argmax())])
+        chance.append(sum(marked) / (len(marked) - 1))
+        right.append(int(out["score"][idx].argmax()) == s.target)
+        if "relation_logit" in out:
+            logit = out["relation_logit"][idx]
+            yes = [float(v) for v, h in zip(logit, holds) if h]
+            no = [float(v) for v, h in zip(logit, holds) if not h]
+            pairs[0] += sum((a > b) + 0.5 * (a == b) for a in yes for b in no)
+            pairs[1] += len(yes) * len(no)
+            category = s.scene["objects"][s.target]["category"]
+            like = [n for n, o in enumerate(s.scene["objects"]) if o["category"] == category]
+            first.append(max(like, key=lambda n: float(logit[n])) == s.target)
+            guess.append(1 / len(like))
     mean = lambda xs: sum(xs) / len(xs) if xs else float("nan")  # noqa: E731
     return {"n": len(found), "found": mean(found), "chance": mean(chance), "top1": mean(right),
             "auc": pairs[0] / pairs[1] if pairs[1] else float("nan"), "first": mean(first),

@@ -73,8 +73,9 @@ class Adapter:
         self.enc, self.net = encoder, encoder.net
         self.cut = encoder.context_block + 1 if cut is None else cut
         if not 1 <= self.cut < len(self.net._blocks):
-            raise ValueError(f"the first fine-tuned block must lie in 1..{len(self.net._blocks) - 1}"
-                             f" (EfficientNet-Lite0 has {len(self.net._blocks)}), got {self.cut}")
+            n = len(self.net._blocks)
+            raise ValueError(f"the first fine-tuned block must lie in 1..{n - 1}"
+                             f" (EfficientNet-Lite0 has {n}), got {self.cut}")
 
     @torch.no_grad()
     def stem(self, crops) -> torch.Tensor:
@@ -164,7 +165,8 @@ def adapt_vision(roots, out: str | Path, cfg: AdaptConfig = AdaptConfig(),
             summed += loss.item() * len(b)
         row = {"epoch": epoch + 1, "loss": summed / len(X)}
         if "val" in tensors:
-            row.update({f"val_{a}": acc for a, acc in score(adapter, heads, *tensors["val"]).items()})
+            val = score(adapter, heads, *tensors["val"])
+            row.update({f"val_{a}": acc for a, acc in val.items()})
         history.append(row)
         if progress:
             print(f"adapt epoch {epoch + 1}: " + ", ".join(f"{k} {v:.4g}" for k, v in row.items()

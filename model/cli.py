@@ -43,7 +43,8 @@ def _eval(args) -> int:
     if args.json:
         print(json.dumps(res, indent=2))
         return 0
-    print(f"{args.split or 'all'}: n={res['n']}  top-1 {res['top1']:.4f}  source {res['source']:.4f}")
+    print(f"{args.split or 'all'}: n={res['n']}  top-1 {res['top1']:.4f}  "
+          f"source {res['source']:.4f}")
     for group in ("by_layout", "by_origin", "by_tag"):
         print(f"{group.replace('_', ' ')}:")
         for k, v in res[group].items():
@@ -101,7 +102,8 @@ def _compare(args) -> int:
 def _import(args) -> int:
     from .pfnpic import import_pfnpic
     r = import_pfnpic(args.source, args.out, args.lang, args.split_x, args.split_y)
-    print(f"mtcm import-pfnpic: {r['scenes']} images, {r['instructions']} instructions into {args.out}")
+    print(f"mtcm import-pfnpic: {r['scenes']} images, {r['instructions']} instructions "
+          f"into {args.out}")
     return 0
 
 

@@ -87,7 +87,8 @@ def _runs(rows) -> str:
 
 def markdown(table: pd.DataFrame, base: str, new: str) -> str:
     lines = [f"# {new} against {base}: paired by seed", "",
-             "| variant | delta_c | metric | seeds | base | new | Δ (points) | sd of Δ | t | df | p |",
+             "| variant | delta_c | metric | seeds | base | new | Δ (points) | sd of Δ | t | df "
+             "| p |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in table.itertuples():
         t = "–" if math.isnan(r.t) else f"{r.t:.2f}"

@@ -113,11 +113,13 @@ class VisionEncoder:
         x = self._tensor(crops, self.target_px, letterbox=True)
         if self.backbone == "resnet50":
             net = self.net
-            h = net.layer4(net.layer3(net.layer2(net.layer1(net.maxpool(net.relu(net.bn1(net.conv1(x))))))))
+            h = net.maxpool(net.relu(net.bn1(net.conv1(x))))
+            h = net.layer4(net.layer3(net.layer2(net.layer1(h))))
         else:
             h = self.net.extract_features(x)  # (N, 1280, 5, 5)
         colour = np.stack([colour_histogram(c) for c in crops])  # (N, 64)
-        return np.concatenate([h.mean(dim=(2, 3)).numpy(), colour], 1).astype(np.float16)  # (N, D + 64)
+        pooled = h.mean(dim=(2, 3)).numpy()  # (N, D)
+        return np.concatenate([pooled, colour], 1).astype(np.float16)  # (N, D + 64)
 
     @classmethod
     def context_weights(cls, state_dict: dict) -> list[str]:

@@ -198,8 +198,10 @@ def write_tables(rows: list[dict], chance: dict, ceiling: dict, out: Path) -> No
                      _mean_sd([r["source"] for r in rs])]
             lines.append(f"| {names[v]} | {len(rs)} | " + " | ".join(cells) + " |")
     sweep = sorted({r["delta_c"] for r in rows if r["variant"] == "full"})
-    lines += ["", "# Table II: delta_c sweep (MTCM-AB)", "", "| delta_c (px) | top-1 |", "|---|---|"]
-    lines += [f"| {dc} | {_mean_sd([r['top1'] for r in rows if r['variant'] == 'full' and r['delta_c'] == dc])} |"
+    lines += ["", "# Table II: delta_c sweep (MTCM-AB)", "", "| delta_c (px) | top-1 |",
+              "|---|---|"]
+    full = [r for r in rows if r["variant"] == "full"]
+    lines += [f"| {dc} | {_mean_sd([r['top1'] for r in full if r['delta_c'] == dc])} |"
               for dc in sweep]
     lines += ["", "# Table III: ablation", "", "| LAB | TAB | nCAB | top-1 |", "|---|---|---|---|"]
     branches = {"mtcm": (0, 0, 0), "lab": (1, 0, 0), "lab+tab": (1, 1, 0), "full": (1, 1, 1)}

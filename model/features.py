@@ -38,7 +38,8 @@ def context_box(bbox, delta_c: int, width: int, height: int) -> tuple[int, int, 
     """The target box grown by delta_c pixels in width and in height, clipped to the image."""
     x, y, w, h = bbox
     x0, y0 = max(0, int(x - delta_c / 2)), max(0, int(y - delta_c / 2))
-    x1, y1 = min(width, int(np.ceil(x + w + delta_c / 2))), min(height, int(np.ceil(y + h + delta_c / 2)))
+    x1 = min(width, int(np.ceil(x + w + delta_c / 2)))
+    y1 = min(height, int(np.ceil(y + h + delta_c / 2)))
     return x0, y0, max(x0 + 1, x1), max(y0 + 1, y1)
 
 

@@ -50,7 +50,8 @@ class Predictor:
             d.setdefault("object_id", f"o{i}")
             if "source_id" not in d:
                 cx, cy = d["bbox"][0] + d["bbox"][2] / 2, d["bbox"][1] + d["bbox"][3] / 2
-                d["source_id"] = min(sources, key=lambda s: _dist_to_box(cx, cy, s["bbox"]))["source_id"]
+                nearest = min(sources, key=lambda s: _dist_to_box(cx, cy, s["bbox"]))
+                d["source_id"] = nearest["source_id"]
             objects.append(d)
         return {"width": w, "height": h, "objects": objects, "sources": sources}
 
@@ -63,7 +64,8 @@ class Predictor:
             self._scene_cache[key] = {
                 "f_t": torch.from_numpy(self.vision.target_features(t_crops).astype(np.float32)),
                 "f_c": torch.from_numpy(self.vision.context_features(c_crops).astype(np.float32)),
-                "x_r": torch.from_numpy(np.stack([relation_vector(scene, o) for o in scene["objects"]]))}
+                "x_r": torch.from_numpy(np.stack([relation_vector(scene, o)
+                                                  for o in scene["objects"]]))}
             if len(self._scene_cache) > 64:
                 self._scene_cache.pop(next(iter(self._scene_cache)))
         return self._scene_cache[key]
@@ -112,7 +114,8 @@ class Predictor:
 
 def _int_box(b):
     x, y, w, h = b
-    return int(x), int(y), max(int(x) + 1, int(np.ceil(x + w))), max(int(y) + 1, int(np.ceil(y + h)))
+    x1, y1 = max(int(x) + 1, int(np.ceil(x + w))), max(int(y) + 1, int(np.ceil(y + h)))
+    return int(x), int(y), x1, y1
 
 
 def _dist_to_box(x, y, b):
