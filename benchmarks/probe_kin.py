@@ -41,7 +41,7 @@ def probe(model, samples, sets) -> dict[str, float]:
     return {"n": len(first), "member": mean(member),
             "auc": pairs[0] / pairs[1] if pairs[1] else float("nan"), "first": mean(first),
             "score_first": mean(score_first), "guess": mean(guess),
-            "alpha": float(F.softplus(model.kin.alpha))}
+            "alpha": float(F.softplus(model.kin.alpha).detach())}
 
 
 def main(argv=None) -> int:
