@@ -28,8 +28,6 @@ from __future__ import annotations
 
 import argparse
 
-import torch
-
 from model.data import Sample, landmarks, relation_holds
 from model.train import encoder_kw, load_checkpoint, load_sets
 from scenegen.language.frames import Frame, resolve
@@ -70,7 +68,6 @@ def wanted(s: Sample, kind: str) -> bool:
     return any(landmarks(s))
 
 
-@torch.no_grad()
 def probe(model, samples, sets, kind: str = "landmarks") -> dict[str, float]:
     found, chance, right, first, guess = [], [], [], [], []
     pairs = [0.0, 0]  # candidate pairs (holds, does not) of one instruction: ordered right, all

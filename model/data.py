@@ -225,11 +225,11 @@ def _rows(s: Sample, fs: FeatureSet, kind: str) -> torch.Tensor:
 
 def _gather(samples: list[Sample], sets: list[FeatureSet], kind: str) -> torch.Tensor:
     """Every candidate's ``kind`` features as float32, (M, ...): one gather per dataset."""
-    which = torch.cat([torch.full((len(s.scene["objects"]),), s.dataset) for s in samples])
     rows = torch.cat([_rows(s, sets[s.dataset], kind) for s in samples])  # (M,)
     used = sorted({s.dataset for s in samples})
     if len(used) == 1:
         return sets[used[0]].table(kind)[1].index_select(0, rows).float()
+    which = torch.cat([torch.full((len(s.scene["objects"]),), s.dataset) for s in samples])
     first = sets[used[0]].table(kind)[1]
     out = torch.empty((len(rows), *first.shape[1:]), dtype=torch.float32)
     for d in used:
