@@ -1,8 +1,9 @@
 """Pictures of what the model looked at: the nCAB attention over each candidate's context, the
 chosen (magenta) and true (green) boxes, the candidate a relation head's landmark query weighs
-most (orange, where the model has one), the candidates the kin comparison takes to be of the
-described kind (cyan, membership above one half, where the model has one), and a saliency over
-the instruction's sub-word tokens.
+most (orange, where the model has one and the instruction may name a landmark: a templated
+one's tags say whether it does, a person's carry none), the candidates the kin comparison takes
+to be of the described kind (cyan, membership above one half, where the model has one), and a
+saliency over the instruction's sub-word tokens.
 
 Token saliency: LAB's own attention acts on the Bi-LSTM's hidden state, not on tokens, so the
 per-token picture is gradient x input of the chosen candidate's score with respect to each
@@ -55,7 +56,7 @@ def explain(checkpoint, root, out: str | Path, split: str | None = "test", n: in
         words = tok.convert_ids_to_tokens(tok(s.instruction["text"], truncation=True,
                                               max_length=40)["input_ids"])
         look = None
-        if "landmark_logp" in res:
+        if "landmark_logp" in res and _may_name_landmark(s.instruction):
             p = res["landmark_logp"].detach().exp()
             look = (int(torch.argmax(p)), float(p.max()))
         kin = None
@@ -65,6 +66,13 @@ def explain(checkpoint, root, out: str | Path, split: str | None = "test", n: in
         paths.append(_draw(Dataset(root), s, res["a_c"].detach().numpy(), top, tcfg.delta_c,
                            words, sal, out, look, kin))
     return paths
+
+
+def _may_name_landmark(instruction: dict) -> bool:
+    """The query always points somewhere; without a landmark in the words its pick means
+    nothing, and an orange box there reads as a reason.  Only the generator's tags are
+    complete; human-written and imported instructions carry none, so their query is drawn."""
+    return instruction.get("origin") != "template" or "landmark" in instruction["tags"]
 
 
 def _draw(ds, s, a_c, top, delta_c, words, sal, out: Path, look=None, kin=None) -> Path:

@@ -274,12 +274,18 @@ def test_settings_reach_the_run_and_bad_ones_are_refused(tiny, tmp_path, capsys)
     assert look.shape == (len(scene["objects"]),) and abs(float(look.sum()) - 1) < 1e-5
     assert out["relation"].shape == look.shape
     assert 0 <= out["relation"].min() and out["relation"].max() <= 1
-    pics = explain(tmp_path / "r" / "best.pt", tiny, tmp_path / "pics", split="val", n=2)
-    assert len(pics) == 2
+    pics = explain(tmp_path / "r" / "best.pt", tiny, tmp_path / "pics", split=None, n=40)
+    assert len(pics) == 40
     import numpy as np
     from PIL import Image
-    for pic in pics:  # the landmark query's box is drawn, in orange
-        assert (np.asarray(Image.open(pic).convert("RGB")) == (255, 150, 0)).all(-1).any()
+    tags = {i["instruction_id"]: i["tags"] for i in ds.instructions()}
+    drawn = {p.stem: bool((np.asarray(Image.open(p).convert("RGB")) == (255, 150, 0))
+                          .all(-1).any()) for p in pics}
+    # the landmark query's box is drawn, in orange, where the words name a landmark
+    assert drawn == {k: "landmark" in tags[k] for k in drawn}
+    assert 0 < sum(drawn.values()) < len(drawn)
+    from model.explain import _may_name_landmark
+    assert _may_name_landmark({"origin": "human", "tags": []})  # a person's words: unknown
     assert mtcm(["train", str(tiny), "--out", str(tmp_path / "b"), "--epochs", "1",
                  "--landmark-relation", "1", "--relation-head", "--quiet"]) == 2
     assert "choose one" in capsys.readouterr().err
