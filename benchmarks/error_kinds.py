@@ -1,8 +1,8 @@
 """What a run's wrong choices get wrong: for each predictions file (``mtcm predict``), the
 templated instructions whose chosen object the frame does not fit (``matches``), each counted
-once under the first attribute the chosen object contradicts (category, colour, excluded
-colour, source, size), or as relational where it has them all and only a position or a
-landmark relation rules it out.  Then the categories most often taken for the named one.
+once under the first part of the frame that leaves the chosen object out when the resolver
+(``scenegen.language.frames.resolve``) adds the parts one at a time (category, colour,
+excluded colour, source, surface, size, position, landmark relation).  Then the categories most often taken for the named one.
 
     python benchmarks/error_kinds.py DATASET PREDICTIONS.jsonl [PREDICTIONS.jsonl ...]
 """
@@ -17,24 +17,26 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from scenegen.dataset import Dataset  # noqa: E402
+from scenegen.language.frames import Frame, resolve  # noqa: E402
+from scenegen.language.graph import SceneGraph  # noqa: E402
 
-KINDS = ("category", "color", "not_color", "source", "size", "position", "relation", "other")
+# The frame's parts in the order they are tried; a relation brings its landmarks along.
+KINDS = ("category", "color", "not_color", "source", "surface", "size", "position", "relation",
+         "other")
 
 
-def contradicted(frame: dict, chosen: dict) -> str:
-    """The first attribute of the frame the chosen object lacks (KINDS' order)."""
-    if frame.get("category") and chosen["category"] != frame["category"]:
-        return "category"
-    if frame.get("color") and chosen["color"] != frame["color"]:
-        return "color"
-    if frame.get("not_color") and chosen["color"] == frame["not_color"]:
-        return "not_color"
-    if frame.get("source") and chosen["source_id"] != frame["source"]:
-        return "source"
-    if frame.get("size") and chosen["size"] != frame["size"]:
-        return "size"
-    for kind in ("position", "relation"):
-        if frame.get(kind):
+def contradicted(frame: dict, graph: SceneGraph, chosen: str) -> str:
+    """The first part of the frame (KINDS' order) whose addition the resolver says leaves the
+    chosen object out: the generator's own test of a fit, one part at a time."""
+    full = Frame.from_dict(frame)
+    part = Frame(full.category)
+    for kind in KINDS[:-1]:
+        value = getattr(full, kind)
+        if value is None:
+            continue
+        extra = {"landmarks": full.landmarks} if kind == "relation" else {}
+        part = part.with_(**{kind: value}, **extra)
+        if chosen not in resolve(part, graph):
             return kind
     return "other"
 
@@ -52,12 +54,13 @@ def breakdown(ds: Dataset, predictions: Path) -> tuple[int, Counter, Counter]:
         n += 1
         if p["predicted_target_id"] in ins["matches"]:
             continue
-        objects = {o["object_id"]: o for o in scenes[p["scene_id"]]["objects"]}
-        chosen, frame = objects[p["predicted_target_id"]], ins.get("frame") or {}
-        kind = contradicted(frame, chosen)
+        scene = scenes[p["scene_id"]]
+        kind = contradicted(ins["frame"], SceneGraph(scene), p["predicted_target_id"])
         kinds[kind] += 1
         if kind == "category":
-            pairs[frame["category"], chosen["category"]] += 1
+            chosen = next(o for o in scene["objects"]
+                          if o["object_id"] == p["predicted_target_id"])
+            pairs[ins["frame"]["category"], chosen["category"]] += 1
     return n, kinds, pairs
 
 
