@@ -27,7 +27,8 @@ def _train(args) -> int:
     tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, seed=args.seed,
                        patience=args.patience, delta_c=args.delta_c, float64=args.float64,
                        **train_kw)
-    result = train(args.datasets, cfg, tcfg, args.out, progress=not args.quiet, resume=args.resume)
+    result = train(args.datasets, cfg, tcfg, args.out, progress=not args.quiet, resume=args.resume,
+                   checkpoint_seconds=args.checkpoint_minutes * 60 or None)
     if int(__import__("os").environ.get("RANK", "0")) != 0:
         return 0
     print(f"mtcm train: best val top-1 {result['best_val_top1']:.4f} after {result['epochs']} "
@@ -155,6 +156,11 @@ def _positive_float(what: str):
     return _checked(what, float, "a number", lambda x: x > 0, "be positive")
 
 
+def _not_negative(what: str):
+    return _checked(what, float, "a number", lambda x: x >= 0 and x != float("inf"),
+                    "be 0 or more, and finite")
+
+
 def _model_options(p: argparse.ArgumentParser) -> None:
     """Options shared by train and experiment; defaults come from the config dataclasses."""
     from .config import LR_SCHEDULES, ModelConfig, TrainConfig
@@ -241,6 +247,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--batch-size", type=int, default=32, dest="batch_size")
     p.add_argument("--patience", type=int, default=5)
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    p.add_argument("--checkpoint-minutes", type=_not_negative("--checkpoint-minutes"),
+                   default=10.0, dest="checkpoint_minutes",
+                   help="also write last.pt inside an epoch this often (0: at epoch ends only)")
     p.add_argument("--norm", choices=["batch", "layer"], default="batch",
                    help="batch (the paper) or layer (exact under torchrun)")
     _model_options(p)

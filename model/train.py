@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 import os
 import random
+import time
 from collections import Counter, defaultdict
 from dataclasses import asdict, fields
 from pathlib import Path
@@ -139,9 +140,16 @@ def fit_dims(cfg: ModelConfig, sets: list[FeatureSet]) -> ModelConfig:
 
 
 def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path,
-          progress: bool = True, resume: bool = False, sets=None) -> dict:
+          progress: bool = True, resume: bool = False, sets=None,
+          checkpoint_seconds: float | None = 600.0) -> dict:
     """Train on the train splits of ``roots``, validate on their val splits each epoch, keep
-    the best checkpoint (``best.pt``) and the last (``last.pt``, for resume)."""
+    the best checkpoint (``best.pt``) and the last (``last.pt``, for resume).
+
+    ``last.pt`` is also written inside an epoch once ``checkpoint_seconds`` have passed since
+    the last one (None: at epoch ends only), because an epoch over a large dataset takes an
+    hour here and a run killed in it would lose that hour.  Such a checkpoint holds the next
+    batch's index, the epoch's running loss sums and the generator as the epoch began (its
+    batch order is drawn again from it), so a run resumed from it equals one never stopped."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     sets = sets or load_sets(roots, tcfg.delta_c, progress, **encoder_kw(tcfg))
@@ -160,26 +168,33 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
     world, rank = distributed()
     opt = torch.optim.Adam(model.parameters(), lr=tcfg.lr, betas=tcfg.betas,
                            weight_decay=tcfg.weight_decay)
-    start, best, history, stale = 0, -1.0, [], 0
+    start, best, history, stale, inside = 0, -1.0, [], 0, None
     if resume and (out / "last.pt").exists():
         ck = torch.load(out / "last.pt", weights_only=False)
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["optimizer"])
         start, best, history, stale = ck["epoch"] + 1, ck["best"], ck["history"], ck["stale"]
+        if "step" in ck:  # written inside that epoch: go on from its next batch
+            start, inside = ck["epoch"], ck
         gen.set_state(ck["generator"])
         torch.set_rng_state(ck["torch_rng"])
     net = model
     if world > 1:  # DDP averages gradients over processes after each backward
         net = torch.nn.parallel.DistributedDataParallel(model)
     progress = progress and rank == 0
+    saved_at = time.monotonic()
     for epoch in range(start, tcfg.epochs):
         model.train()
+        epoch_gen = gen.get_state()  # what a checkpoint inside this epoch stores
         order = torch.randperm(len(train_s), generator=gen).tolist()
-        totals = Counter()
-        bar = tqdm(range(0, len(order), tcfg.batch_size), desc=f"epoch {epoch + 1}/{tcfg.epochs}",
-                   disable=not progress, leave=False)
+        totals, first = Counter(), 0
+        if inside is not None:
+            totals, first, inside = Counter(inside["totals"]), inside["step"], None
         steps = math.ceil(len(order) / tcfg.batch_size)  # batches an epoch, the last one short
-        for b, i in enumerate(bar):
+        bar = tqdm(range(first, steps), desc=f"epoch {epoch + 1}/{tcfg.epochs}", initial=first,
+                   total=steps, disable=not progress, leave=False)
+        for b in bar:
+            i = b * tcfg.batch_size
             for group in opt.param_groups:
                 group["lr"] = learning_rate(tcfg, epoch * steps + b, tcfg.epochs * steps)
             positions = list(range(i, min(i + tcfg.batch_size, len(order))))
@@ -219,6 +234,11 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
             opt.step()
             totals.update({k: v.item() * len(chunk) for k, v in losses.items()})
             bar.set_postfix(loss=f"{losses['total'].item():.3f}")
+            if (rank == 0 and checkpoint_seconds is not None and b + 1 < steps
+                    and time.monotonic() - saved_at >= checkpoint_seconds):
+                save(out / "last.pt", model, cfg, tcfg, roots, epoch, best, history, opt, stale,
+                     epoch_gen, inside={"step": b + 1, "totals": dict(totals)})
+                saved_at = time.monotonic()
         val = evaluate(model, val_s, sets)
         history.append({"epoch": epoch + 1, "val_top1": val["top1"],
                         **{f"loss_{k}": v / len(train_s) for k, v in totals.items()}})
@@ -231,7 +251,9 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
             if rank == 0:
                 save(out / "best.pt", model, cfg, tcfg, roots, epoch, best, history)
         if rank == 0:
-            save(out / "last.pt", model, cfg, tcfg, roots, epoch, best, history, opt, stale, gen)
+            save(out / "last.pt", model, cfg, tcfg, roots, epoch, best, history, opt, stale,
+                 gen.get_state())
+            saved_at = time.monotonic()
         if stale >= tcfg.patience:
             break
     return {"best_val_top1": best, "epochs": len(history), "history": history}
@@ -256,12 +278,15 @@ def distributed() -> tuple[int, int]:
     return 1, 0
 
 
-def save(path, model, cfg, tcfg, roots, epoch, best, history, opt=None, stale=0, gen=None):
+def save(path, model, cfg, tcfg, roots, epoch, best, history, opt=None, stale=0,
+         gen_state=None, inside=None):
+    """``opt`` and ``gen_state`` for a resumable checkpoint; ``inside`` ({step, totals}) for
+    one written part way through ``epoch``."""
     ck = {"model": model.state_dict(), "config": cfg.to_dict(), "train": asdict(tcfg),
           "datasets": [str(r) for r in roots], "epoch": epoch, "best": best, "history": history,
-          "stale": stale}
+          "stale": stale, **(inside or {})}
     if opt is not None:
-        ck.update(optimizer=opt.state_dict(), generator=gen.get_state(),
+        ck.update(optimizer=opt.state_dict(), generator=gen_state,
                   torch_rng=torch.get_rng_state())
     tmp = Path(path).with_suffix(".tmp")
     torch.save(ck, tmp)

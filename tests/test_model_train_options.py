@@ -74,3 +74,46 @@ def test_embed_dim_overrides_either_preset_and_a_bad_width_is_refused(tiny, tmp_
         with pytest.raises(SystemExit):
             mtcm(["train", str(tiny), "--out", str(run), "--embed-dim", bad])
         assert why in capsys.readouterr().err
+
+
+def test_a_run_killed_inside_an_epoch_resumes_from_its_last_batch(tiny, sets, tmp_path,
+                                                                  monkeypatch):
+    tcfg = TrainConfig(epochs=2, batch_size=8, seed=3, lr_schedule="cosine")
+    whole = train([tiny], ModelConfig(), tcfg, tmp_path / "whole", progress=False, sets=sets,
+                  checkpoint_seconds=None)
+    steps = math.ceil(len(sets[0].samples("train")) / 8)
+    assert steps >= 3
+    real, calls = train_mod.mine_negatives, []
+
+    def killed_in_second_epoch(*a, **kw):
+        calls.append(1)
+        if len(calls) == steps + 3:  # the third batch of epoch 2: two of it are done
+            raise RuntimeError("killed")
+        return real(*a, **kw)
+
+    monkeypatch.setattr(train_mod, "mine_negatives", killed_in_second_epoch)
+    with pytest.raises(RuntimeError, match="killed"):
+        train([tiny], ModelConfig(), tcfg, tmp_path / "cut", progress=False, sets=sets,
+              checkpoint_seconds=0)  # a checkpoint after every batch
+    monkeypatch.setattr(train_mod, "mine_negatives", real)
+    ck = torch.load(tmp_path / "cut" / "last.pt", weights_only=False)
+    assert (ck["epoch"], ck["step"]) == (1, 2) and len(ck["history"]) == 1
+
+    resumed_calls = []
+    monkeypatch.setattr(train_mod, "mine_negatives",
+                        lambda *a, **kw: resumed_calls.append(1) or real(*a, **kw))
+    resumed = train([tiny], ModelConfig(), tcfg, tmp_path / "cut", progress=False, resume=True,
+                    sets=sets, checkpoint_seconds=0)
+    assert len(resumed_calls) == steps - 2  # only the batches the kill left
+    assert resumed["history"] == whole["history"]  # the epoch's loss sums carried over too
+    a = torch.load(tmp_path / "whole" / "last.pt", weights_only=False)["model"]
+    b = torch.load(tmp_path / "cut" / "last.pt", weights_only=False)
+    assert "step" not in b  # the epoch's end replaced the checkpoint inside it
+    assert all(torch.equal(a[k], b["model"][k]) for k in a)
+
+
+def test_checkpoint_minutes_is_checked(capsys):
+    for bad in ("-1", "soon", "nan"):
+        with pytest.raises(SystemExit):
+            mtcm(["train", "x", "--out", "y", "--checkpoint-minutes", bad])
+        assert "--checkpoint-minutes" in capsys.readouterr().err
