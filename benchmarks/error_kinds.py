@@ -2,7 +2,8 @@
 templated instructions whose chosen object the frame does not fit (``matches``), each counted
 once under the first part of the frame that leaves the chosen object out when the resolver
 (``scenegen.language.frames.resolve``) adds the parts one at a time (category, colour,
-excluded colour, source, surface, size, position, landmark relation).  Then the categories most often taken for the named one.
+excluded colour, source, surface, size, position, landmark relation).  Then the categories
+most often taken for the named one.
 
     python benchmarks/error_kinds.py DATASET PREDICTIONS.jsonl [PREDICTIONS.jsonl ...]
 """
