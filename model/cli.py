@@ -18,6 +18,8 @@ import sys
 
 from scenegen.dataset import DatasetError
 
+from .errors import WorkerDied
+
 
 def _train(args) -> int:
     from .config import TrainConfig, preset
@@ -335,7 +337,7 @@ def main(argv: list[str] | None = None) -> int:
         args.split = None
     try:
         return args.fn(args)
-    except (DatasetError, ValueError, FileNotFoundError) as e:
+    except (DatasetError, ValueError, FileNotFoundError, WorkerDied) as e:
         print(f"mtcm: error: {e}", file=sys.stderr)
         return 2
 

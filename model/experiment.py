@@ -11,6 +11,7 @@ import multiprocessing
 import os
 import statistics
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +19,7 @@ import torch
 from tqdm import tqdm
 
 from .config import TrainConfig, preset
+from .errors import WorkerDied
 from .train import encoder_kw, evaluate, load_checkpoint, load_sets, train
 
 PAPER_ORDER = ("mtcm", "lab", "lab+tab", "full")
@@ -90,10 +92,27 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
         with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
                                  initializer=torch.set_num_threads, initargs=(threads,)) as pool:
             futures = {pool.submit(one_run, spec): i for i, spec in enumerate(specs)}
-            for f in as_completed(futures):
-                done(futures[f], f.result())
+            try:
+                for f in as_completed(futures):
+                    done(futures[f], f.result())
+            except BrokenProcessPool as e:
+                raise WorkerDied(_worker_died(specs, rows, jobs, out)) from e
     bar.close()
     return [rows[i] for i in range(len(specs))]  # plan order, however the runs finished
+
+
+def _worker_died(specs, rows, jobs, out) -> str:
+    """What a researcher needs when the pool breaks: which runs are missing, why that
+    usually happens, and that the same command picks up where it stopped."""
+    missing = [Path(specs[i].run_dir).name for i in range(len(specs)) if i not in rows]
+    return (f"a worker process died before its run finished, so {len(missing)} of "
+            f"{len(specs)} runs have no result: {', '.join(missing)}. The usual cause is "
+            f"memory: the kernel's out-of-memory killer ends the largest process (see "
+            f"`dmesg` or `journalctl -k`), and each of the {jobs} workers holds its own copy "
+            f"of the features. "
+            + (f"The {len(rows)} finished runs are in {out / 'results.csv'}; " if rows else "")
+            + f"{'the' if rows else 'The'} same command resumes every unfinished run from its "
+            f"last.pt, and --jobs {max(1, jobs - 1)} needs less memory.")
 
 
 @dataclass(frozen=True)

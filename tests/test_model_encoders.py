@@ -76,3 +76,16 @@ def test_missing_encoder_files_are_named(tiny, tmp_path, capsys):
     assert mtcm(["train", str(tiny), "--out", str(tmp_path / "b"), "--text-encoder",
                  str(missing), "--quiet"]) == 2
     assert str(missing) in capsys.readouterr().err
+
+
+def test_loading_the_text_encoder_draws_no_bar_and_leaves_the_setting(capsys):
+    """transformers draws a "Loading weights" bar for every local load, which ``--quiet``
+    runs printed; the encoder hides it and leaves the caller's own setting as it found it."""
+    from transformers.utils import logging as hf_logging
+    from model.encoders import TextEncoder
+    for enabled in (True, False):
+        (hf_logging.enable_progress_bar if enabled else hf_logging.disable_progress_bar)()
+        TextEncoder()
+        assert "Loading weights" not in capsys.readouterr().err
+        assert hf_logging.is_progress_bar_enabled() == enabled
+    hf_logging.enable_progress_bar()

@@ -4,11 +4,18 @@ them."""
 from __future__ import annotations
 
 import csv
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from concurrent.futures.process import BrokenProcessPool
 
 import pytest
 import torch
 
 from model.cli import main as mtcm
+from model.errors import WorkerDied
 from model.experiment import run_protocol
 
 # A delta_c sweep too, so that a worker meets runs of two context caches.
@@ -74,3 +81,40 @@ def test_a_protocol_that_fails_part_way_leaves_the_tables_of_its_finished_runs(
     monkeypatch.setattr(experiment, "one_run", real)
     rows = run_protocol([str(tiny)], tmp_path, jobs=1, **PROTOCOL)  # the same command again
     assert len(list(csv.DictReader(open(tmp_path / "results.csv")))) == len(rows) == 3
+
+
+def test_a_worker_killed_from_outside_is_named_not_a_bare_traceback(tiny, tmp_path, capsys):
+    """The kernel's out-of-memory killer ends a worker with SIGKILL.  The protocol must say
+    which runs lack a result, the likely cause and what to do, as one CLI error line."""
+    kill_first_worker = threading.Thread(target=_kill_first_child, daemon=True)
+    kill_first_worker.start()
+    code = mtcm(["experiment", str(tiny), "--out", str(tmp_path), "--variants", "mtcm,full",
+                 "--seeds", "1", "--epochs", "1", "--jobs", "2", "--quiet"])
+    kill_first_worker.join(timeout=60)
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err
+    assert "\nmtcm: error: a worker process died before its run finished" in "\n" + err
+    assert "mtcm-dc50-s0" in err and "full-dc50-s0" in err  # the runs with no result
+    assert "out-of-memory" in err and "--jobs 1" in err
+
+
+def test_a_broken_pool_is_raised_as_worker_died_from_its_cause(tiny, tmp_path):
+    threading.Thread(target=_kill_first_child, daemon=True).start()
+    with pytest.raises(WorkerDied, match=r"2 of 2 runs have no result") as e:
+        run_protocol([str(tiny)], tmp_path, jobs=2,
+                     **{**PROTOCOL, "delta_cs": (50,)})
+    assert isinstance(e.value.__cause__, BrokenProcessPool)
+
+
+def _kill_first_child(workers=2, timeout=60.0):
+    """SIGKILL one worker as soon as the pool has started all its ``workers``: a kill before
+    then races the pool's own start (CPython may then wait for ever on the late worker),
+    which the kernel's killer, striking a worker grown large, does not."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        children = multiprocessing.active_children()
+        if len(children) >= workers:
+            time.sleep(0.5)  # the pool records its last worker just after starting it
+            os.kill(children[0].pid, signal.SIGKILL)
+            return
+        time.sleep(0.005)
