@@ -85,36 +85,45 @@ def test_a_protocol_that_fails_part_way_leaves_the_tables_of_its_finished_runs(
 
 def test_a_worker_killed_from_outside_is_named_not_a_bare_traceback(tiny, tmp_path, capsys):
     """The kernel's out-of-memory killer ends a worker with SIGKILL.  The protocol must say
-    which runs lack a result, the likely cause and what to do, as one CLI error line."""
-    kill_first_worker = threading.Thread(target=_kill_first_child, daemon=True)
-    kill_first_worker.start()
+    which runs lack a result, the likely cause and what to do, as one CLI error line, and
+    keep the rows of the runs that did finish.  (Which run that is varies: CPython's pool
+    may notice the death only when the other worker hands in its result.)"""
+    kill_one_worker = threading.Thread(target=_kill_workers, args=(1,), daemon=True)
+    kill_one_worker.start()
     code = mtcm(["experiment", str(tiny), "--out", str(tmp_path), "--variants", "mtcm,full",
                  "--seeds", "1", "--epochs", "1", "--jobs", "2", "--quiet"])
-    kill_first_worker.join(timeout=60)
+    kill_one_worker.join(timeout=60)
     err = capsys.readouterr().err
     assert code == 2 and "Traceback" not in err
     assert "\nmtcm: error: a worker process died before its run finished" in "\n" + err
-    assert "mtcm-dc50-s0" in err and "full-dc50-s0" in err  # the runs with no result
     assert "out-of-memory" in err and "--jobs 1" in err
+    missing = err.split("have no result: ")[1].split(". ")[0].split(", ")
+    table = tmp_path / "results.csv"
+    finished = [f"{r['variant']}-dc{r['delta_c']}-s{r['seed']}"
+                for r in (csv.DictReader(open(table)) if table.exists() else [])]
+    assert missing and sorted(missing + finished) == ["full-dc50-s0", "mtcm-dc50-s0"]
 
 
 def test_a_broken_pool_is_raised_as_worker_died_from_its_cause(tiny, tmp_path):
-    threading.Thread(target=_kill_first_child, daemon=True).start()
-    with pytest.raises(WorkerDied, match=r"2 of 2 runs have no result") as e:
+    threading.Thread(target=_kill_workers, args=(2,), daemon=True).start()
+    with pytest.raises(WorkerDied, match=r"so 2 of 2 runs have no result: mtcm-dc50-s0, "
+                                         r"full-dc50-s0\. The usual cause is memory") as e:
         run_protocol([str(tiny)], tmp_path, jobs=2,
                      **{**PROTOCOL, "delta_cs": (50,)})
     assert isinstance(e.value.__cause__, BrokenProcessPool)
+    assert not (tmp_path / "results.csv").exists()
 
 
-def _kill_first_child(workers=2, timeout=60.0):
-    """SIGKILL one worker as soon as the pool has started all its ``workers``: a kill before
-    then races the pool's own start (CPython may then wait for ever on the late worker),
-    which the kernel's killer, striking a worker grown large, does not."""
+def _kill_workers(n, workers=2, timeout=60.0):
+    """SIGKILL ``n`` workers as soon as the pool has started all its ``workers``: a kill
+    before then races the pool's own start (CPython may then wait for ever on the late
+    worker), which the kernel's killer, striking a worker grown large, does not."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         children = multiprocessing.active_children()
         if len(children) >= workers:
             time.sleep(0.5)  # the pool records its last worker just after starting it
-            os.kill(children[0].pid, signal.SIGKILL)
+            for child in children[:n]:
+                os.kill(child.pid, signal.SIGKILL)
             return
         time.sleep(0.005)
