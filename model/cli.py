@@ -82,7 +82,8 @@ def _experiment(args) -> int:
     from .experiment import run_protocol
     model_kw, train_kw = _model_kw(args)
     rows = run_protocol(args.datasets, args.out, tuple(args.variants.split(",")),
-                        tuple(range(args.seeds)), tuple(int(x) for x in args.delta_c.split(",")),
+                        tuple(range(args.first_seed, args.first_seed + args.seeds)),
+                        tuple(int(x) for x in args.delta_c.split(",")),
                         args.epochs, args.preset, args.split, progress=not args.quiet,
                         model_kw=model_kw, train_kw=train_kw, jobs=args.jobs)
     print(f"mtcm experiment: {len(rows)} runs; tables in {args.out}/tables.md and results.csv")
@@ -282,7 +283,14 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("datasets", nargs="+")
     p.add_argument("--out", required=True)
     p.add_argument("--variants", default="mtcm,lab,lab+tab,full")
-    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--seeds", type=_at_least_one("--seeds"), default=5,
+                   help="how many seeds a variant runs (default 5)")
+    p.add_argument("--first-seed", type=_checked("--first-seed", int, "a whole number",
+                                                 lambda n: n >= 0, "be 0 or more"), default=0,
+                   dest="first_seed", metavar="S",
+                   help="seeds S .. S+seeds-1 (default 0): one protocol split over machines, "
+                   "whose runs/ folders gathered into one --out and the whole command rerun "
+                   "make one table")
     p.add_argument("--delta-c", default="50", dest="delta_c", help="e.g. 0,25,50,75,100,125,150")
     p.add_argument("--epochs", type=int, default=30)
     p.add_argument("--preset", choices=["cpu", "paper"], default="cpu")

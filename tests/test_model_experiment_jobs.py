@@ -127,3 +127,31 @@ def _kill_workers(n, workers=2, timeout=60.0):
                 os.kill(child.pid, signal.SIGKILL)
             return
         time.sleep(0.005)
+
+
+def test_a_protocol_split_over_machines_gathers_into_one_table(tiny, tmp_path, capsys):
+    """Seeds 0 and 1 run apart (--first-seed), as on two machines; their runs/ folders
+    gathered into one --out, the whole command finds both finished and tables both."""
+    common = ["--variants", "mtcm", "--epochs", "1", "--quiet"]
+    for seed in (0, 1):
+        assert mtcm(["experiment", str(tiny), "--out", str(tmp_path / f"m{seed}"), "--seeds",
+                     "1", "--first-seed", str(seed), *common]) == 0
+        rows = list(csv.DictReader(open(tmp_path / f"m{seed}" / "results.csv")))
+        assert [r["seed"] for r in rows] == [str(seed)]
+    gathered = tmp_path / "all" / "runs"
+    gathered.mkdir(parents=True)
+    for seed in (0, 1):
+        (tmp_path / f"m{seed}" / "runs" / f"mtcm-dc50-s{seed}").rename(
+            gathered / f"mtcm-dc50-s{seed}")
+    stamps = {p: p.stat().st_mtime_ns for p in gathered.glob("*/last.pt")}
+    assert mtcm(["experiment", str(tiny), "--out", str(tmp_path / "all"), "--seeds", "2",
+                 *common]) == 0
+    assert {p: p.stat().st_mtime_ns for p in gathered.glob("*/last.pt")} == stamps  # not retrained
+    assert "| MTCM (no attention branches) | 2 |" in (tmp_path / "all" / "tables.md").read_text()
+    for bad, says in (("-1", "--first-seed must be 0 or more"), ("x", "expected a whole number")):
+        with pytest.raises(SystemExit):
+            mtcm(["experiment", str(tiny), "--out", str(tmp_path), "--first-seed", bad])
+        assert says in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        mtcm(["experiment", str(tiny), "--out", str(tmp_path), "--seeds", "0"])
+    assert "--seeds must be at least 1" in capsys.readouterr().err
