@@ -246,9 +246,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", choices=["cpu", "paper"], default="cpu")
     p.add_argument("--delta-c", type=int, default=50, dest="delta_c")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--epochs", type=int, default=30)
-    p.add_argument("--batch-size", type=int, default=32, dest="batch_size")
-    p.add_argument("--patience", type=int, default=5)
+    p.add_argument("--epochs", type=_at_least_one("--epochs"), default=30)
+    p.add_argument("--batch-size", type=_at_least_one("--batch-size"), default=32,
+                   dest="batch_size")
+    p.add_argument("--patience", type=_at_least_one("--patience"), default=5)
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
     p.add_argument("--checkpoint-minutes", type=_not_negative("--checkpoint-minutes"),
                    default=10.0, dest="checkpoint_minutes",
@@ -292,7 +293,7 @@ def parser() -> argparse.ArgumentParser:
                    "whose runs/ folders gathered into one --out and the whole command rerun "
                    "make one table")
     p.add_argument("--delta-c", default="50", dest="delta_c", help="e.g. 0,25,50,75,100,125,150")
-    p.add_argument("--epochs", type=int, default=30)
+    p.add_argument("--epochs", type=_at_least_one("--epochs"), default=30)
     p.add_argument("--preset", choices=["cpu", "paper"], default="cpu")
     p.add_argument("--split", default="test")
     p.add_argument("--jobs", type=_at_least_one("--jobs"), default=1,

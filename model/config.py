@@ -144,6 +144,11 @@ class TrainConfig:
     float64: bool = False  # double precision: only for exact 1- vs N-process comparisons
 
     def __post_init__(self):
+        # A run of no epochs, no batch or no patience would load every feature first and then
+        # fail, or stop, far from the mistyped number.
+        for name in ("epochs", "batch_size", "patience"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
         if self.lr_schedule not in LR_SCHEDULES:
             raise ValueError(f"lr_schedule must be one of {', '.join(LR_SCHEDULES)}, "
                              f"got {self.lr_schedule!r}")

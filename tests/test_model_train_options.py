@@ -117,3 +117,16 @@ def test_checkpoint_minutes_is_checked(capsys):
         with pytest.raises(SystemExit):
             mtcm(["train", "x", "--out", "y", "--checkpoint-minutes", bad])
         assert "--checkpoint-minutes" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("option, field", [("--epochs", "epochs"), ("--batch-size", "batch_size"),
+                                           ("--patience", "patience")])
+def test_counts_of_zero_are_refused_before_any_feature_loads(option, field, capsys):
+    for command in (["train", "x", "--out", "y"], ["experiment", "x", "--out", "y"]):
+        if option != "--epochs" and command[0] == "experiment":
+            continue  # the protocol takes only --epochs of these
+        with pytest.raises(SystemExit):
+            mtcm([*command, option, "0"])
+        assert f"{option} must be at least 1, got 0" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=f"{field} must be at least 1, got 0"):
+        TrainConfig(**{field: 0})
