@@ -243,6 +243,10 @@ def test_cli_end_to_end(tiny, tmp_path, capsys):
     res = json.loads(capsys.readouterr().out)
     n = len(Dataset(ds).instructions())
     assert res["n"] == n and 0.0 <= res["top1"] <= 1.0 and "by_tag" in res
+    shutil.rmtree(ds / ".cache")  # so eval loads the encoders to build the features again ...
+    assert mtcm(["eval", str(run / "best.pt"), str(ds), "--split", "all", "--json",
+                 "--quiet"]) == 0
+    assert json.loads(capsys.readouterr().out) == res  # ... and stdout holds only the JSON
     assert mtcm(["eval", str(run / "best.pt"), str(ds), "--split", "all", "--quiet"]) == 0
     text = capsys.readouterr().out  # the printed report gives the layouts the JSON gives
     assert res["by_layout"] and "by layout:" in text
