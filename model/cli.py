@@ -81,9 +81,8 @@ def _explain(args) -> int:
 def _experiment(args) -> int:
     from .experiment import run_protocol
     model_kw, train_kw = _model_kw(args)
-    rows = run_protocol(args.datasets, args.out, tuple(args.variants.split(",")),
-                        tuple(range(args.first_seed, args.first_seed + args.seeds)),
-                        tuple(int(x) for x in args.delta_c.split(",")),
+    seeds = tuple(range(args.first_seed, args.first_seed + args.seeds))
+    rows = run_protocol(args.datasets, args.out, args.variants, seeds, args.delta_c,
                         args.epochs, args.preset, args.split, progress=not args.quiet,
                         model_kw=model_kw, train_kw=train_kw, jobs=args.jobs)
     print(f"mtcm experiment: {len(rows)} runs; tables in {args.out}/tables.md and results.csv")
@@ -157,6 +156,37 @@ def _at_least_one(what: str):
 
 def _positive_float(what: str):
     return _checked(what, float, "a number", lambda x: x > 0, "be positive")
+
+
+def _listed(item, kind: str):
+    """A comma-separated list, each item through ``item`` (which raises ValueError on a bad
+    one; ``kind`` says what an item must be).  Checked here, so that a mistyped item fails
+    before minutes of feature loading rather than after them."""
+    def parse(text: str) -> tuple:
+        values = []
+        for part in (x.strip() for x in text.split(",")):
+            try:
+                values.append(item(part))
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"{part!r} is not {kind} (in {text!r})")
+        if len(set(values)) < len(values):
+            raise argparse.ArgumentTypeError(f"an item is given twice in {text!r}")
+        return tuple(values)
+    return parse
+
+
+def _variant(text: str) -> str:
+    from .config import VARIANTS
+    if text not in VARIANTS:
+        raise ValueError(text)
+    return text
+
+
+def _delta_c(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise ValueError(text)
+    return value
 
 
 def _not_negative(what: str):
@@ -283,7 +313,9 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("experiment", allow_abbrev=False, help="seeds x variants x delta_c")
     p.add_argument("datasets", nargs="+")
     p.add_argument("--out", required=True)
-    p.add_argument("--variants", default="mtcm,lab,lab+tab,full")
+    p.add_argument("--variants", type=_listed(_variant,
+                                              f"one of {', '.join(VARIANTS)}"),
+                   default=VARIANTS, help="comma-separated (default: all four)")
     p.add_argument("--seeds", type=_at_least_one("--seeds"), default=5,
                    help="how many seeds a variant runs (default 5)")
     p.add_argument("--first-seed", type=_checked("--first-seed", int, "a whole number",
@@ -292,7 +324,8 @@ def parser() -> argparse.ArgumentParser:
                    help="seeds S .. S+seeds-1 (default 0): one protocol split over machines, "
                    "whose runs/ folders gathered into one --out and the whole command rerun "
                    "make one table")
-    p.add_argument("--delta-c", default="50", dest="delta_c", help="e.g. 0,25,50,75,100,125,150")
+    p.add_argument("--delta-c", type=_listed(_delta_c, "a whole number of pixels >= 0"),
+                   default=(50,), dest="delta_c", help="e.g. 0,25,50,75,100,125,150")
     p.add_argument("--epochs", type=_at_least_one("--epochs"), default=30)
     p.add_argument("--preset", choices=["cpu", "paper"], default="cpu")
     p.add_argument("--split", default="test")

@@ -54,6 +54,8 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
     half way picks up where it was; the tables are rewritten after every finished run."""
     if jobs < 1:
         raise ValueError(f"jobs must be at least 1, got {jobs}")
+    if unknown := [v for v in variants if v not in PAPER_ORDER]:  # before the features load
+        raise ValueError(f"variants must be among {', '.join(PAPER_ORDER)}, got {unknown}")
     out = Path(out)
     specs = [RunSpec(tuple(roots), str(out / "runs" / f"{v}-dc{dc}-s{s}"), v, s, dc, epochs,
                      preset_name, split, model_kw or {}, train_kw or {})

@@ -155,3 +155,16 @@ def test_a_protocol_split_over_machines_gathers_into_one_table(tiny, tmp_path, c
     with pytest.raises(SystemExit):
         mtcm(["experiment", str(tiny), "--out", str(tmp_path), "--seeds", "0"])
     assert "--seeds must be at least 1" in capsys.readouterr().err
+
+
+def test_mistyped_variants_and_delta_cs_are_refused_before_any_feature_loads(tmp_path, capsys):
+    missing = str(tmp_path / "no-dataset")  # parsing must fail first, so no dataset is needed
+    for option, bad, says in (("--variants", "ful,full", "'ful' is not one of mtcm, lab"),
+                              ("--variants", "full,full", "an item is given twice"),
+                              ("--delta-c", "50,x", "'x' is not a whole number of pixels"),
+                              ("--delta-c", "-5", "'-5' is not a whole number of pixels")):
+        with pytest.raises(SystemExit):
+            mtcm(["experiment", missing, "--out", str(tmp_path), option, bad])
+        assert says in capsys.readouterr().err
+    with pytest.raises(ValueError, match=r"variants must be among .*, got \['ful'\]"):
+        run_protocol([missing], tmp_path, variants=("ful",), progress=False)
