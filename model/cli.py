@@ -274,7 +274,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="run folder for checkpoints")
     p.add_argument("--variant", choices=VARIANTS, default="full")
     p.add_argument("--preset", choices=["cpu", "paper"], default="cpu")
-    p.add_argument("--delta-c", type=int, default=50, dest="delta_c")
+    p.add_argument("--delta-c", type=_checked("--delta-c", int, "a whole number",
+                                              lambda n: n >= 0, "be 0 or more"),
+                   default=50, dest="delta_c", help="context margin in pixels (default 50)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--epochs", type=_at_least_one("--epochs"), default=30)
     p.add_argument("--batch-size", type=_at_least_one("--batch-size"), default=32,

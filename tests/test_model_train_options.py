@@ -130,3 +130,11 @@ def test_counts_of_zero_are_refused_before_any_feature_loads(option, field, caps
         assert f"{option} must be at least 1, got 0" in capsys.readouterr().err
     with pytest.raises(ValueError, match=f"{field} must be at least 1, got 0"):
         TrainConfig(**{field: 0})
+
+
+def test_a_negative_or_mistyped_delta_c_is_refused(capsys):
+    for bad, says in (("-5", "--delta-c must be 0 or more, got -5"),
+                      ("x", "expected a whole number, got 'x'")):
+        with pytest.raises(SystemExit):
+            mtcm(["train", "x", "--out", "y", "--delta-c", bad])
+        assert says in capsys.readouterr().err
