@@ -154,6 +154,11 @@ def _at_least_one(what: str):
     return _checked(what, int, "a whole number", lambda n: n >= 1, "be at least 1")
 
 
+def _whole_not_negative(what: str):
+    """A whole number >= 0."""
+    return _checked(what, int, "a whole number", lambda n: n >= 0, "be 0 or more")
+
+
 def _positive_float(what: str):
     return _checked(what, float, "a number", lambda x: x > 0, "be positive")
 
@@ -274,9 +279,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="run folder for checkpoints")
     p.add_argument("--variant", choices=VARIANTS, default="full")
     p.add_argument("--preset", choices=["cpu", "paper"], default="cpu")
-    p.add_argument("--delta-c", type=_checked("--delta-c", int, "a whole number",
-                                              lambda n: n >= 0, "be 0 or more"),
-                   default=50, dest="delta_c", help="context margin in pixels (default 50)")
+    p.add_argument("--delta-c", type=_whole_not_negative("--delta-c"), default=50,
+                   dest="delta_c", help="context margin in pixels (default 50)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--epochs", type=_at_least_one("--epochs"), default=30)
     p.add_argument("--batch-size", type=_at_least_one("--batch-size"), default=32,
@@ -320,8 +324,7 @@ def parser() -> argparse.ArgumentParser:
                    default=VARIANTS, help="comma-separated (default: all four)")
     p.add_argument("--seeds", type=_at_least_one("--seeds"), default=5,
                    help="how many seeds a variant runs (default 5)")
-    p.add_argument("--first-seed", type=_checked("--first-seed", int, "a whole number",
-                                                 lambda n: n >= 0, "be 0 or more"), default=0,
+    p.add_argument("--first-seed", type=_whole_not_negative("--first-seed"), default=0,
                    dest="first_seed", metavar="S",
                    help="seeds S .. S+seeds-1 (default 0): one protocol split over machines, "
                    "whose runs/ folders gathered into one --out and the whole command rerun "

@@ -112,9 +112,10 @@ def _worker_died(specs, rows, jobs, out) -> str:
             f"memory: the kernel's out-of-memory killer ends the largest process (see "
             f"`dmesg` or `journalctl -k`), and each of the {jobs} workers holds its own copy "
             f"of the features. "
-            + (f"The {len(rows)} finished runs are in {out / 'results.csv'}; " if rows else "")
-            + f"{'the' if rows else 'The'} same command resumes every unfinished run from its "
-            f"last.pt, and --jobs {max(1, jobs - 1)} needs less memory.")
+            + (f"The {len(rows)} finished runs are in {out / 'results.csv'}; the"
+               if rows else "The")
+            + f" same command resumes every unfinished run from its last.pt, and --jobs "
+            f"{max(1, jobs - 1)} needs less memory.")
 
 
 @dataclass(frozen=True)
