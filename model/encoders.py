@@ -50,6 +50,11 @@ class TextEncoder:
         self.max_tokens = max_tokens
         self.dim = self.model.config.hidden_size
 
+    def token_counts(self, texts: list[str]) -> list[int]:
+        """How many tokens ``encode`` gives each text, [CLS] and [SEP] included."""
+        ids = self.tokenizer(texts, truncation=True, max_length=self.max_tokens)["input_ids"]
+        return [len(i) for i in ids]
+
     @torch.no_grad()
     def encode(self, texts: list[str]) -> list[np.ndarray]:
         """Sub-word embeddings (T_i, dim) per text, float16."""

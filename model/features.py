@@ -21,6 +21,7 @@ from scenegen.dataset import INSTRUCTIONS, SCENES, Dataset
 TARGET_VERSION = "letterbox160+colour64"  # how target crops become f_t (encoders.VisionEncoder)
 BOX_SLOTS = {"tl": 0, "tr": 1, "bl": 2, "br": 3}
 N_SOURCE_SLOTS = 9  # the four boxes, then up to five furniture pieces (source_slot)
+TEXT_BATCH = 64  # texts per encoder call, the size every cache so far was built with
 
 
 def file_digest(path: Path) -> str:
@@ -175,12 +176,16 @@ class FeatureStore:
     def _build_text(self) -> dict:
         enc = self.text_encoder()
         records = self.ds.instructions()
-        feats = {}
-        for i in tqdm(range(0, len(records), 64), desc="text features", disable=not self.progress):
-            chunk = records[i:i + 64]
-            for r, f in zip(chunk, enc.encode([r["text"] for r in chunk])):
-                feats[r["instruction_id"]] = f
-        return feats
+        by_text = {text: None for text in (r["text"] for r in records)}
+        # Templates repeat texts (11 % of ds3000's) and lengths run from 5 to 38 tokens, so batches
+        # in file order were 1.8x their real tokens in padding.  Each distinct text is encoded once,
+        # in batches of like length; a batch's padding moves a value by float16's step at 1 or less.
+        texts = [t for _, t in sorted(zip(enc.token_counts(list(by_text)), by_text))]
+        for i in tqdm(range(0, len(texts), TEXT_BATCH), desc="text features",
+                      disable=not self.progress):
+            chunk = texts[i:i + TEXT_BATCH]
+            by_text.update(zip(chunk, enc.encode(chunk)))
+        return {r["instruction_id"]: by_text[r["text"]] for r in records}
 
     def _crops(self, grow: int | None, scenes=None):
         for scene in self.ds.scenes() if scenes is None else scenes:

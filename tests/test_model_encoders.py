@@ -5,6 +5,7 @@ and the Predictor pick them up and size the network from what they produce."""
 from __future__ import annotations
 
 import json
+import shutil
 
 import pytest
 import torch
@@ -89,3 +90,37 @@ def test_loading_the_text_encoder_draws_no_bar_and_leaves_the_setting(capsys):
         assert "Loading weights" not in capsys.readouterr().err
         assert hf_logging.is_progress_bar_enabled() == enabled
     hf_logging.enable_progress_bar()
+
+
+def test_text_features_encode_each_text_once_in_batches_of_like_length(tiny, tmp_path,
+                                                                        monkeypatch):
+    """Templates repeat texts and lengths vary, so the cache encodes each distinct text once,
+    shortest first; every instruction still gets its text's features, which differ from the
+    text encoded alone (no padding at all) by float16's step at 1, where values reach 6."""
+    import numpy as np
+    from model import features
+    from model.encoders import TextEncoder
+    ds = tmp_path / "copy"
+    shutil.copytree(tiny, ds, ignore=shutil.ignore_patterns(".cache"))
+    records = Dataset(ds).instructions()
+    records[-1]["text"] = records[0]["text"]  # a repeat, as templates make
+    Dataset(ds).write_instructions(records)
+    calls = []
+    real_encode = TextEncoder.encode
+    monkeypatch.setattr(TextEncoder, "encode", lambda self, texts: calls.append(list(texts))
+                        or real_encode(self, texts))
+    monkeypatch.setattr(features, "TEXT_BATCH", 3)
+    store = features.FeatureStore(ds, progress=False)
+    text = store._build_text()
+    sent = [t for call in calls for t in call]
+    assert sorted(sent) == sorted({r["text"] for r in records})  # each distinct text, once
+    enc = store.text_encoder()
+    counts = enc.token_counts(sent)
+    assert counts == sorted(counts) and counts[0] < counts[-1]
+    assert set(text) == {r["instruction_id"] for r in records}
+    assert text[records[-1]["instruction_id"]] is text[records[0]["instruction_id"]]
+    for r in records:
+        alone = real_encode(enc, [r["text"]])[0].astype(np.float32)
+        batched = text[r["instruction_id"]].astype(np.float32)
+        assert batched.shape == alone.shape
+        assert abs(batched - alone).max() <= 2 ** -10, r["text"]  # float16's step at 1
