@@ -44,13 +44,18 @@ def boxes_dataset(given: str | None, tmp: Path, scenes: int, per_target: int) ->
     return root
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def dataset_option(doc: str) -> str | None:
+    """The one option of the benchmarks that run on a 300-scene dataset: --dataset DIR."""
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
     ap.add_argument("--dataset", help="a dataset with instructions (default: make 300 scenes)")
-    args = ap.parse_args()
+    return ap.parse_args().dataset
+
+
+def main() -> int:
+    given = dataset_option(__doc__)
     tmp = Path(tempfile.mkdtemp(prefix="bench-model-"))
     try:
-        root = boxes_dataset(args.dataset, tmp, 300, 3)
+        root = boxes_dataset(given, tmp, 300, 3)
         ds = Dataset(root)
         n_cand = sum(len(s["objects"]) for s in ds.scenes())
         n_ins = len(ds.instructions())

@@ -179,7 +179,7 @@ class FeatureStore:
         by_text = {text: None for text in (r["text"] for r in records)}
         # Templates repeat texts (11 % of ds3000's) and lengths run from 5 to 38 tokens, so batches
         # in file order were 1.8x their real tokens in padding.  Each distinct text is encoded once,
-        # in batches of like length; a batch's padding moves a value by float16's step at 1 or less.
+        # in batches of like length; a batch's padding moves a value by one float16 step at most.
         texts = [t for _, t in sorted(zip(enc.token_counts(list(by_text)), by_text))]
         for i in tqdm(range(0, len(texts), TEXT_BATCH), desc="text features",
                       disable=not self.progress):

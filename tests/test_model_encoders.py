@@ -96,7 +96,8 @@ def test_text_features_encode_each_text_once_in_batches_of_like_length(tiny, tmp
                                                                         monkeypatch):
     """Templates repeat texts and lengths vary, so the cache encodes each distinct text once,
     shortest first; every instruction still gets its text's features, which differ from the
-    text encoded alone (no padding at all) by float16's step at 1, where values reach 6."""
+    text encoded alone (no padding at all) by one float16 step at most (values under 1 count as 1:
+    float32's noise is absolute there)."""
     import numpy as np
     from model import features
     from model.encoders import TextEncoder
@@ -123,4 +124,5 @@ def test_text_features_encode_each_text_once_in_batches_of_like_length(tiny, tmp
         alone = real_encode(enc, [r["text"]])[0].astype(np.float32)
         batched = text[r["instruction_id"]].astype(np.float32)
         assert batched.shape == alone.shape
-        assert abs(batched - alone).max() <= 2 ** -10, r["text"]  # float16's step at 1
+        step = np.spacing(np.maximum(abs(alone), 1).astype(np.float16)).astype(np.float32)
+        assert (abs(batched - alone) <= step).all(), r["text"]  # one step, values under 1 as 1
