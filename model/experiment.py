@@ -6,6 +6,7 @@ The random baseline is the exact expected top-1 of a uniform pick: the mean of 1
 from __future__ import annotations
 
 import csv
+import json
 import math
 import multiprocessing
 import os
@@ -18,11 +19,15 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
+from scenegen.dataset import write_json_atomic
+
 from .config import TrainConfig, preset
 from .errors import WorkerDied
+from .features import cache_key, file_digest
 from .train import encoder_kw, evaluate, load_checkpoint, load_sets, train
 
 PAPER_ORDER = ("mtcm", "lab", "lab+tab", "full")
+SCORE_VERSION = 1  # part of every saved score's key: bump it when evaluate() would score anew
 
 
 def plan(variants, seeds, delta_cs) -> list[tuple[str, int, int]]:
@@ -151,12 +156,36 @@ def one_run(spec: RunSpec, sets=None) -> dict:
     tcfg = TrainConfig(epochs=spec.epochs, seed=spec.seed, delta_c=spec.delta_c, **spec.train_kw)
     train(list(spec.roots), preset(spec.preset_name, variant=spec.variant, **spec.model_kw),
           tcfg, spec.run_dir, progress=False, resume=True, sets=sets)
+    saved, key = Path(spec.run_dir) / f"score-{spec.split}.json", score_key(spec, sets)
+    if (row := saved_score(saved, key)) is not None:
+        return row
     model, _, _, _ = load_checkpoint(Path(spec.run_dir) / "best.pt")
     test = [s for fs in sets for s in fs.samples(spec.split)]
     res = evaluate(model, test, sets)
-    return {"variant": spec.variant, "seed": spec.seed, "delta_c": spec.delta_c, "n": res["n"],
-            "top1": res["top1"], "source": res["source"],
-            **{f"top1_{k}": v["top1"] for k, v in res["by_layout"].items()}}
+    row = {"variant": spec.variant, "seed": spec.seed, "delta_c": spec.delta_c, "n": res["n"],
+           "top1": res["top1"], "source": res["source"],
+           **{f"top1_{k}": v["top1"] for k, v in res["by_layout"].items()}}
+    write_json_atomic(saved, {"key": key, "row": row})
+    return row
+
+
+def score_key(spec: RunSpec, sets) -> str:
+    """What a run's test score depends on: its best checkpoint, the split, and each dataset's
+    features (whose keys hold its instructions, scenes and encoders)."""
+    return cache_key(SCORE_VERSION, file_digest(Path(spec.run_dir) / "best.pt"), spec.split,
+                     *(sorted(fs.store.keys().items()) for fs in sets))
+
+
+def saved_score(path: Path, key: str) -> dict | None:
+    """The row saved beside a finished run, if it was scored under ``key``.  Scoring a run on
+    ds3000 + ds1000x6's 16,116 test instructions takes minutes, and a protocol rerun (to resume,
+    or to gather runs made elsewhere) used to score every finished run again.  A file that is
+    unreadable or from other checkpoints or data is only a stale cache: scored anew."""
+    try:
+        saved = json.loads(path.read_text())
+        return saved["row"] if saved.get("key") == key else None
+    except (OSError, ValueError, TypeError, AttributeError, KeyError):
+        return None
 
 
 def baselines(test) -> tuple[dict, dict]:

@@ -51,6 +51,32 @@ def test_a_rerun_protocol_keeps_its_finished_runs(tiny, tmp_path):
     assert rows[0] == first[0] and (tmp_path / "runs" / "full-dc50-s0" / "best.pt").exists()
 
 
+def test_a_rerun_reuses_each_finished_runs_score_until_its_inputs_change(tiny, tmp_path,
+                                                                         monkeypatch):
+    """Scoring is minutes a run on big test splits, so a rerun takes a finished run's saved
+    score, but only while its checkpoint, split and data are those it was scored on; a
+    damaged score file is scored anew, never an error."""
+    import json
+    import model.experiment as experiment
+    protocol = {**PROTOCOL, "variants": ("mtcm",), "delta_cs": (50,)}
+    first = run_protocol([str(tiny)], tmp_path, jobs=1, **protocol)
+    saved = tmp_path / "runs" / "mtcm-dc50-s0" / "score-test.json"
+    assert json.loads(saved.read_text())["row"] == first[0]
+    real, scored = experiment.evaluate, []
+    monkeypatch.setattr(experiment, "evaluate", lambda *a: scored.append(1) or real(*a))
+    assert run_protocol([str(tiny)], tmp_path, jobs=1, **protocol) == first and not scored
+    for damage in ("{not json", json.dumps({"key": "an older checkpoint's", "row": {}}),
+                   json.dumps([1])):
+        saved.write_text(damage)
+        assert run_protocol([str(tiny)], tmp_path, jobs=1, **protocol) == first
+        assert len(scored) == 1 and json.loads(saved.read_text())["row"] == first[0]
+        scored.clear()
+    val = run_protocol([str(tiny)], tmp_path, jobs=1, **{**protocol, "split": "val"})
+    assert scored  # another split, scored for itself, beside the test split's score
+    assert json.loads((saved.parent / "score-val.json").read_text())["row"] == val[0]
+    assert json.loads(saved.read_text())["row"] == first[0]
+
+
 def test_jobs_must_be_a_positive_whole_number(tiny, tmp_path, capsys):
     for bad, says in (("0", "--jobs must be at least 1, got 0"),
                       ("two", "expected a whole number")):
