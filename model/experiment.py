@@ -91,7 +91,7 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
         torch.set_num_threads(threads or before)
         try:
             for i, spec in enumerate(specs):
-                done(i, one_run(spec, loaded[spec.delta_c]))
+                done(i, one_run(spec, loaded[spec.delta_c], progress))
         finally:
             torch.set_num_threads(before)
     else:
@@ -144,9 +144,11 @@ class RunSpec:
 _WORKER_SETS: dict = {}
 
 
-def one_run(spec: RunSpec, sets=None) -> dict:
+def one_run(spec: RunSpec, sets=None, progress: bool = False) -> dict:
     """Train (or resume, or find finished) one run, then score its best checkpoint.  ``sets``:
-    the loaded features; a worker process, given none, loads them from the caches."""
+    the loaded features; a worker process, given none, loads them from the caches.
+    ``progress``: the run's own epoch bars and val lines, under the protocol's bar, which moves
+    once a run (an hour a run on ds3000 + ds1000x6); one run at a time only, so they stay legible."""
     if sets is None:
         if spec.delta_c not in _WORKER_SETS:
             _WORKER_SETS.clear()  # one delta_c's features at a time in memory
@@ -155,7 +157,7 @@ def one_run(spec: RunSpec, sets=None) -> dict:
         sets = _WORKER_SETS[spec.delta_c]
     tcfg = TrainConfig(epochs=spec.epochs, seed=spec.seed, delta_c=spec.delta_c, **spec.train_kw)
     train(list(spec.roots), preset(spec.preset_name, variant=spec.variant, **spec.model_kw),
-          tcfg, spec.run_dir, progress=False, resume=True, sets=sets)
+          tcfg, spec.run_dir, progress=progress, resume=True, sets=sets)
     saved, key = Path(spec.run_dir) / f"score-{spec.split}.json", score_key(spec, sets)
     if (row := saved_score(saved, key)) is not None:
         return row

@@ -243,8 +243,8 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
         history.append({"epoch": epoch + 1, "val_top1": val["top1"],
                         **{f"loss_{k}": v / len(train_s) for k, v in totals.items()}})
         if progress:
-            print(f"epoch {epoch + 1}: loss {history[-1]['loss_total']:.4f}  "
-                  f"val top-1 {val['top1']:.3f}  source {val['source']:.3f}")
+            tqdm.write(f"epoch {epoch + 1}: loss {history[-1]['loss_total']:.4f}  "
+                       f"val top-1 {val['top1']:.3f}  source {val['source']:.3f}")
         stale = 0 if val["top1"] > best else stale + 1
         if val["top1"] > best:
             best = val["top1"]

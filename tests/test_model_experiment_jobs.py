@@ -77,6 +77,16 @@ def test_a_rerun_reuses_each_finished_runs_score_until_its_inputs_change(tiny, t
     assert json.loads(saved.read_text())["row"] == first[0]
 
 
+def test_one_run_at_a_time_shows_each_runs_epochs(tiny, tmp_path, capsys):
+    """The protocol's bar moves once a run, an hour on a big dataset; the run's own epoch bar
+    and val line show that it is working."""
+    run_protocol([str(tiny)], tmp_path, jobs=1, **{**PROTOCOL, "variants": ("mtcm",),
+                                                   "delta_cs": (50,), "progress": True})
+    out, err = capsys.readouterr()
+    assert "epoch 1/1" in err and "protocol" in err
+    assert "epoch 1: loss" in out and "val top-1" in out
+
+
 def test_jobs_must_be_a_positive_whole_number(tiny, tmp_path, capsys):
     for bad, says in (("0", "--jobs must be at least 1, got 0"),
                       ("two", "expected a whole number")):
