@@ -103,10 +103,10 @@ def test_a_protocol_that_fails_part_way_leaves_the_tables_of_its_finished_runs(
     import model.experiment as experiment
     real = experiment.one_run
 
-    def second_run_fails(spec, sets=None):
+    def second_run_fails(spec, sets=None, progress=False):
         if spec.variant == "full":
             raise RuntimeError("killed")
-        return real(spec, sets)
+        return real(spec, sets, progress)
 
     monkeypatch.setattr(experiment, "one_run", second_run_fails)
     with pytest.raises(RuntimeError, match="killed"):
