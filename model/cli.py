@@ -164,15 +164,15 @@ def _positive_float(what: str):
 
 
 def _listed(item, kind: str):
-    """A comma-separated list, each item through ``item`` (which raises ValueError on a bad
-    one; ``kind`` says what an item must be).  Checked here, so that a mistyped item fails
-    before minutes of feature loading rather than after them."""
+    """A comma-separated list, each item through ``item`` (which raises ValueError or
+    ArgumentTypeError on a bad one; ``kind`` says what an item must be).  Checked here, so
+    that a mistyped item fails before minutes of feature loading rather than after them."""
     def parse(text: str) -> tuple:
         values = []
         for part in (x.strip() for x in text.split(",")):
             try:
                 values.append(item(part))
-            except ValueError:
+            except (ValueError, argparse.ArgumentTypeError):
                 raise argparse.ArgumentTypeError(f"{part!r} is not {kind} (in {text!r})")
         if len(set(values)) < len(values):
             raise argparse.ArgumentTypeError(f"an item is given twice in {text!r}")
@@ -185,13 +185,6 @@ def _variant(text: str) -> str:
     if text not in VARIANTS:
         raise ValueError(text)
     return text
-
-
-def _delta_c(text: str) -> int:
-    value = int(text)
-    if value < 0:
-        raise ValueError(text)
-    return value
 
 
 def _not_negative(what: str):
@@ -329,7 +322,8 @@ def parser() -> argparse.ArgumentParser:
                    help="seeds S .. S+seeds-1 (default 0): one protocol split over machines, "
                    "whose runs/ folders gathered into one --out and the whole command rerun "
                    "make one table")
-    p.add_argument("--delta-c", type=_listed(_delta_c, "a whole number of pixels >= 0"),
+    p.add_argument("--delta-c", type=_listed(_whole_not_negative("--delta-c"),
+                                             "a whole number of pixels >= 0"),
                    default=(50,), dest="delta_c", help="e.g. 0,25,50,75,100,125,150")
     p.add_argument("--epochs", type=_at_least_one("--epochs"), default=30)
     p.add_argument("--preset", choices=["cpu", "paper"], default="cpu")
