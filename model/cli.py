@@ -7,6 +7,7 @@
                                           --delta-c 0,50,100 --jobs 2]
     mtcm explain CHECKPOINT DATASET --out DIR [--split test --n 8]
     mtcm compare BASE_EXPERIMENT NEW_EXPERIMENT [--out compare.md]
+    mtcm tables EXPERIMENT_OR_CSV... --out DIR
     mtcm import-pfnpic PFN_PIC_DATASET_DIR --out DIR [--lang en]
     mtcm adapt-vision DATASET... --out lite0-adapted.pth [--epochs 4 --seed 0]
 """
@@ -99,6 +100,14 @@ def _compare(args) -> int:
         Path(args.out).write_text(text)
         table.to_csv(Path(args.out).with_suffix(".csv"), index=False)
         print(f"mtcm compare: wrote {args.out} and {Path(args.out).with_suffix('.csv')}")
+    return 0
+
+
+def _tables(args) -> int:
+    from .gather import write_gathered
+    rows = write_gathered(args.sources, args.out)
+    print(f"mtcm tables: {len(rows)} runs from {len(args.sources)} sources; tables in "
+          f"{args.out}/tables.md and results.csv")
     return 0
 
 
@@ -341,6 +350,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, metavar="FILE.md",
                    help="also write the table there, and its rows beside it as .csv")
     p.set_defaults(fn=_compare)
+    p = sub.add_parser("tables", allow_abbrev=False,
+                       help="one protocol's tables from the results of several parts")
+    p.add_argument("sources", nargs="+", metavar="SOURCE",
+                   help="experiment folder (or a results CSV): its rows, and its baselines")
+    p.add_argument("--out", required=True, help="folder for tables.md and results.csv")
+    p.set_defaults(fn=_tables)
     p = sub.add_parser("adapt-vision", allow_abbrev=False,
                        help="fine-tune EfficientNet-Lite0 on the datasets' object labels")
     p.add_argument("datasets", nargs="+")

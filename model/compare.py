@@ -33,7 +33,11 @@ def read_results(folder: str | Path) -> dict[tuple, dict]:
             raise ValueError(f"{path}: no column {', '.join(missing)}")
         rows = {}
         for line, row in enumerate(reader, start=2):
-            key = (row["variant"], int(row["delta_c"]), int(row["seed"]))
+            try:
+                key = (row["variant"], int(row["delta_c"]), int(row["seed"]))
+            except (TypeError, ValueError):
+                raise ValueError(f"{path}:{line}: delta_c and seed must be whole numbers, got "
+                                 f"{row['delta_c']!r}, {row['seed']!r}") from None
             metrics = {}
             for name in metric_names(reader.fieldnames):
                 if row[name] in ("", None):

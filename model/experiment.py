@@ -28,6 +28,7 @@ from .train import encoder_kw, evaluate, load_checkpoint, load_sets, train
 
 PAPER_ORDER = ("mtcm", "lab", "lab+tab", "full")
 SCORE_VERSION = 1  # part of every saved score's key: bump it when evaluate() would score anew
+BASELINES = "baselines.json"  # beside results.csv, so that `mtcm tables` can table rows alone
 
 
 def plan(variants, seeds, delta_cs) -> list[tuple[str, int, int]]:
@@ -221,25 +222,34 @@ def _mean_sd(xs: list[float]) -> str:
 
 def write_tables(rows: list[dict], chance: dict, ceiling: dict, out: Path) -> None:
     """chance / ceiling: the random and resolver-oracle baselines overall ("all") and per
-    layout (``baselines``); ceiling may be empty (no instruction carries ``matches``)."""
+    layout (``baselines``); ceiling may be empty (no instruction carries ``matches``), and
+    both are when rows are tabled without their data (``mtcm tables`` of bare CSVs)."""
     out.mkdir(parents=True, exist_ok=True)
-    fields = list(dict.fromkeys(k for r in rows for k in r))
+    # One column order however a row came (a saved score's keys come back sorted), so that a
+    # rerun, or ``mtcm tables`` of the same runs, writes the same file.
+    first = ("variant", "seed", "delta_c", "n", "top1", "source")
+    seen = set(k for r in rows for k in r)
+    fields = [k for k in first if k in seen] + sorted(seen - set(first))
     with open(out / "results.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
         w.writerows(rows)
+    if chance:
+        write_json_atomic(out / BASELINES, {"chance": chance, "ceiling": ceiling})
     dc_main = 50 if any(r["delta_c"] == 50 for r in rows) else rows[0]["delta_c"]
     main = {v: [r for r in rows if r["variant"] == v and r["delta_c"] == dc_main]
             for v in PAPER_ORDER}
     by_variant = {v: [r["top1"] for r in rs] for v, rs in main.items()}
-    layouts = [k for k in chance if k != "all"]
+    layouts = ([k for k in chance if k != "all"] if chance else
+               [f[len("top1_"):] for f in fields if f.startswith("top1_")])
     names = {"mtcm": "MTCM (no attention branches)", "lab": "LAB only", "lab+tab": "LAB + TAB",
              "full": "MTCM-AB (LAB + TAB + nCAB)"}
     cols = ["top-1", *(f"top-1 {k}" for k in layouts), "source"]
     lines = ["# Table I: accuracy on the test split (%), mean ± sd over seeds", "",
-             "| method | runs | " + " | ".join(cols) + " |", "|---|---|" + "---|" * len(cols),
-             f"| random choice | exact | {100 * chance['all']:.1f} | "
-             + " | ".join(f"{100 * chance[k]:.1f}" for k in layouts) + " | |"]
+             "| method | runs | " + " | ".join(cols) + " |", "|---|---|" + "---|" * len(cols)]
+    if chance:
+        lines.append(f"| random choice | exact | {100 * chance['all']:.1f} | "
+                     + " | ".join(f"{100 * chance[k]:.1f}" for k in layouts) + " | |")
     if "all" in ceiling:
         lines.append(f"| resolver oracle (ceiling) | exact | {100 * ceiling['all']:.1f} | "
                      + " | ".join(f"{100 * ceiling[k]:.1f}" if k in ceiling else "–"

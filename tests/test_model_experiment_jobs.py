@@ -167,13 +167,17 @@ def _kill_workers(n, workers=2, timeout=60.0):
 
 def test_a_protocol_split_over_machines_gathers_into_one_table(tiny, tmp_path, capsys):
     """Seeds 0 and 1 run apart (--first-seed), as on two machines; their runs/ folders
-    gathered into one --out, the whole command finds both finished and tables both."""
+    gathered into one --out, the whole command finds both finished and tables both, as
+    ``mtcm tables`` of the two parts' rows does."""
     common = ["--variants", "mtcm", "--epochs", "1", "--quiet"]
     for seed in (0, 1):
         assert mtcm(["experiment", str(tiny), "--out", str(tmp_path / f"m{seed}"), "--seeds",
                      "1", "--first-seed", str(seed), *common]) == 0
         rows = list(csv.DictReader(open(tmp_path / f"m{seed}" / "results.csv")))
         assert [r["seed"] for r in rows] == [str(seed)]
+    # Their rows alone (mtcm tables) table as the gathered runs will.
+    assert mtcm(["tables", str(tmp_path / "m0"), str(tmp_path / "m1"), "--out",
+                 str(tmp_path / "t")]) == 0
     gathered = tmp_path / "all" / "runs"
     gathered.mkdir(parents=True)
     for seed in (0, 1):
@@ -184,6 +188,8 @@ def test_a_protocol_split_over_machines_gathers_into_one_table(tiny, tmp_path, c
                  *common]) == 0
     assert {p: p.stat().st_mtime_ns for p in gathered.glob("*/last.pt")} == stamps  # not retrained
     assert "| MTCM (no attention branches) | 2 |" in (tmp_path / "all" / "tables.md").read_text()
+    for name in ("tables.md", "results.csv", "baselines.json"):
+        assert (tmp_path / "t" / name).read_text() == (tmp_path / "all" / name).read_text()
     for bad, says in (("-1", "--first-seed must be 0 or more"), ("x", "expected a whole number")):
         with pytest.raises(SystemExit):
             mtcm(["experiment", str(tiny), "--out", str(tmp_path), "--first-seed", bad])

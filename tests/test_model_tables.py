@@ -1,0 +1,86 @@
+"""`mtcm tables`: one protocol's tables from the rows of several parts, and the parts that
+must not be tabled together refused by name."""
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+
+from model.cli import main as mtcm
+from model.gather import gather
+
+HEAD = "variant,seed,delta_c,n,top1,source,top1_boxes,top1_room\n"
+BASE = {"chance": {"all": 0.2, "boxes": 0.25, "room": 0.1}, "ceiling": {"all": 0.9}}
+
+
+def part(tmp_path, name, rows, baselines=BASE):
+    folder = tmp_path / name
+    folder.mkdir()
+    (folder / "results.csv").write_text(HEAD + "".join(rows))
+    if baselines is not None:
+        (folder / "baselines.json").write_text(json.dumps(baselines))
+    return folder
+
+
+def test_parts_table_like_one_protocol_and_a_run_in_two_parts_counts_once(tmp_path, capsys):
+    a = part(tmp_path, "a", ["full,0,50,10,0.7,0.9,0.6,0.8\n", "mtcm,0,50,10,0.5,0.8,0.4,0.6\n"])
+    b = part(tmp_path, "b", ["full,1,50,10,0.8,0.9,0.7,0.9\n", "mtcm,1,50,10,0.6,0.8,0.5,0.7\n",
+                             "full,0,50,10,0.7,0.9,0.6,0.8\n"])  # a's run, listed again
+    bare = tmp_path / "rows.csv"  # rows alone, their checkpoints and baselines gone
+    bare.write_text(HEAD + "lab,0,50,10,0.6,0.85,0.5,0.7\n")
+    assert mtcm(["tables", str(a), str(b), str(bare), "--out", str(tmp_path / "t")]) == 0
+    assert "5 runs from 3 sources" in capsys.readouterr().out
+    tables = (tmp_path / "t" / "tables.md").read_text()
+    assert "| random choice | exact | 20.0 | 25.0 | 10.0 | |" in tables
+    assert "| resolver oracle (ceiling) | exact | 90.0 | – | – | |" in tables
+    assert "| MTCM-AB (LAB + TAB + nCAB) | 2 | 75.0 ± 7.07 | 65.0 ± 7.07 | 85.0 ± 7.07 |" in tables
+    assert "| LAB only | 1 | 60.0 | 50.0 | 70.0 | 85.0 |" in tables
+    assert "| MTCM-AB − MTCM | +20.00 |" in tables  # Welch over the two parts' seeds
+    rows, chance, _ = gather([tmp_path / "t"])  # the gathered folder is a source in its turn
+    assert [(r["variant"], r["seed"]) for r in rows] == [
+        ("mtcm", 0), ("mtcm", 1), ("lab", 0), ("full", 0), ("full", 1)]
+    assert chance == BASE["chance"]
+
+
+def test_rows_alone_table_without_baselines(tmp_path):
+    bare = tmp_path / "rows.csv"
+    bare.write_text(HEAD + "full,0,50,10,0.7,0.9,0.6,0.8\n")
+    assert mtcm(["tables", str(bare), "--out", str(tmp_path / "t")]) == 0
+    tables = (tmp_path / "t" / "tables.md").read_text()
+    assert "random choice" not in tables and "ceiling" not in tables
+    assert "| method | runs | top-1 | top-1 boxes | top-1 room | source |" in tables
+    assert not (tmp_path / "t" / "baselines.json").exists()
+
+
+@pytest.mark.parametrize("second, baselines, says", [
+    (["full,0,50,10,0.71,0.9,0.6,0.8\n"], BASE,
+     r"full dc50 s0 has two different rows: in .*a/results.csv top-1 0.7 and in .*b/results.csv"
+     r" top-1 0.71"),
+    (["full,1,50,12,0.7,0.9,0.6,0.8\n"], BASE,
+     r"different test splits: .*a/results.csv \(full dc50 s0\) scored 10 instructions, "
+     r".*b/results.csv \(full dc50 s1\) 12"),
+    (["full,1,50,10,0.7,0.9,0.6,0.8\n"], {**BASE, "chance": {"all": 0.3}},
+     "b/baselines.json and .*a/baselines.json hold different baselines"),
+    (["full,1,50,ten,0.7,0.9,0.6,0.8\n"], BASE, r"b/results.csv:2: n, delta_c and seed must be"),
+    (["full,one,50,10,0.7,0.9,0.6,0.8\n"], BASE, r"b/results.csv:2: delta_c and seed must be"),
+    (["full,1,50,10,0.7,0.9,0.6,0.8\n"], {"chance": 0.2}, "b/baselines.json: not the baselines"),
+])
+def test_parts_that_are_not_one_protocol_are_refused_by_name(tmp_path, capsys, second, baselines,
+                                                             says):
+    a = part(tmp_path, "a", ["full,0,50,10,0.7,0.9,0.6,0.8\n"])
+    b = part(tmp_path, "b", second, baselines)
+    assert mtcm(["tables", str(a), str(b), "--out", str(tmp_path / "t")]) == 2
+    assert re.search(says, capsys.readouterr().err)
+    assert not (tmp_path / "t").exists()  # nothing half written
+
+
+def test_missing_sources_and_arguments_are_named(tmp_path, capsys):
+    assert mtcm(["tables", str(tmp_path / "gone"), "--out", str(tmp_path / "t")]) == 2
+    assert "gone/results.csv: no such file" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        mtcm(["tables", str(tmp_path)])
+    assert "the following arguments are required: --out" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        mtcm(["tables", str(tmp_path), "--out", str(tmp_path), "--seeds", "2"])
+    assert "unrecognized arguments: --seeds" in capsys.readouterr().err
