@@ -14,7 +14,7 @@ import json
 from pathlib import Path
 
 from .compare import KEY, read_results
-from .experiment import BASELINES, write_tables
+from .experiment import BASELINES, PAPER_ORDER, write_tables
 
 
 def gather(sources: list[str | Path]) -> tuple[list[dict], dict, dict]:
@@ -28,6 +28,9 @@ def gather(sources: list[str | Path]) -> tuple[list[dict], dict, dict]:
         path = Path(source) if Path(source).suffix == ".csv" else Path(source) / "results.csv"
         metrics = read_results(path)
         for key, n in _counts(path).items():
+            if key[0] not in PAPER_ORDER:  # a table would leave it out without a word
+                raise ValueError(f"{path}: variant {key[0]!r} is not one of "
+                                 f"{', '.join(PAPER_ORDER)}")
             counts.setdefault(n, f"{path} ({key[0]} dc{key[1]} s{key[2]})")
             row = {"variant": key[0], "seed": key[2], "delta_c": key[1], "n": n,
                    **metrics[key]}
@@ -49,8 +52,7 @@ def gather(sources: list[str | Path]) -> tuple[list[dict], dict, dict]:
             baselines = baselines or (found, str(saved))
     if not rows:
         raise ValueError(f"no runs in {', '.join(map(str, sources))}")
-    order = {"mtcm": 0, "lab": 1, "lab+tab": 2, "full": 3}
-    ordered = sorted(rows, key=lambda k: (order.get(k[0], 4), k[1], k[2]))
+    ordered = sorted(rows, key=lambda k: (PAPER_ORDER.index(k[0]), k[1], k[2]))
     chance, ceiling = baselines[0] if baselines else ({}, {})
     return [rows[k][0] for k in ordered], chance, ceiling
 

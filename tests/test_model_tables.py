@@ -65,6 +65,8 @@ def test_rows_alone_table_without_baselines(tmp_path):
     (["full,1,50,ten,0.7,0.9,0.6,0.8\n"], BASE, r"b/results.csv:2: n, delta_c and seed must be"),
     (["full,one,50,10,0.7,0.9,0.6,0.8\n"], BASE, r"b/results.csv:2: delta_c and seed must be"),
     (["full,1,50,10,0.7,0.9,0.6,0.8\n"], {"chance": 0.2}, "b/baselines.json: not the baselines"),
+    (["fulll,1,50,10,0.7,0.9,0.6,0.8\n"], BASE,
+     "b/results.csv: variant 'fulll' is not one of mtcm, lab, lab\\+tab, full"),
 ])
 def test_parts_that_are_not_one_protocol_are_refused_by_name(tmp_path, capsys, second, baselines,
                                                              says):
