@@ -43,8 +43,8 @@ def gather(sources: list[str | Path]) -> tuple[list[dict], dict, dict]:
             (a, where_a), (b, where_b) = list(counts.items())[:2]
             raise ValueError(f"rows of different test splits: {where_a} scored {a} "
                              f"instructions, {where_b} {b}")
-        saved = path.parent / BASELINES
-        if saved.is_file():
+        saved = path.parent / BASELINES  # an experiment folder's; another CSV's folder has none
+        if path.name == "results.csv" and saved.is_file():
             found = _baselines(saved)
             if baselines is not None and found != baselines[0]:
                 raise ValueError(f"{saved} and {baselines[1]} hold different baselines, so "
