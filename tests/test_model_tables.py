@@ -46,6 +46,8 @@ def test_parts_table_like_one_protocol_and_a_run_in_two_parts_counts_once(tmp_pa
 def test_rows_alone_table_without_baselines(tmp_path):
     bare = tmp_path / "rows.csv"
     bare.write_text(HEAD + "full,0,50,10,0.7,0.9,0.6,0.8\n")
+    # Some other protocol's, in the folder the CSV was kept in: not this CSV's baselines.
+    (tmp_path / "baselines.json").write_text(json.dumps(BASE))
     assert mtcm(["tables", str(bare), "--out", str(tmp_path / "t")]) == 0
     tables = (tmp_path / "t" / "tables.md").read_text()
     assert "random choice" not in tables and "ceiling" not in tables
