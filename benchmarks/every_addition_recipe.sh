@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# The "every addition, ds3000 + ds1000x6, lite8x4k.pth" recipe of the README's model section,
+# from nothing: the datasets, the vision adaptation, then the protocol. Each step is skipped
+# when its output is there, and the protocol resumes its runs, so after a stop the same command
+# goes on where it was (a rebuilt machine gives the same data and adaptation: README, session 22).
+#
+#   benchmarks/every_addition_recipe.sh DIR [VARIANTS [SEEDS [FIRST_SEED]]]
+#
+# VARIANTS defaults to mtcm,lab,lab+tab,full and SEEDS to 5: the whole Table III; the protocol
+# goes into DIR/protocol. About 2 hours before the first run here (2 cores), then 40 to 60
+# minutes a run on two threads. Nothing else should run beside it (README: memory and cores).
+set -euo pipefail
+dir=${1:?usage: every_addition_recipe.sh DIR [VARIANTS [SEEDS [FIRST_SEED]]]}
+variants=${2:-mtcm,lab,lab+tab,full}
+seeds=${3:-5}
+first=${4:-0}
+bin=$(cd "$(dirname "$0")/.." && pwd)/.venv/bin
+mkdir -p "$dir" && cd "$dir"
+step() { echo "== $(date +%H:%M:%S) $*"; }
+if [ ! -f ds3000/.done ]; then
+  step "ds3000: 3,000 mixed scenes, seed 1, two instructions a target (~12 min)"
+  rm -rf ds3000 && "$bin/scenegen" --scenes 3000 --layout mixed --seed 1 --out ds3000 \
+    --instructions 2 && touch ds3000/.done
+fi
+if [ ! -f ds1000/.done ]; then
+  step "ds1000: 1,000 mixed scenes, seed 0, one instruction a target (~3 min)"
+  rm -rf ds1000 && "$bin/scenegen" --scenes 1000 --layout mixed --out ds1000 --instructions 1 \
+    && touch ds1000/.done
+fi
+if [ ! -f ds1000x6/.done ]; then
+  step "ds1000x6: ds1000's scenes, six instructions a target"
+  rm -rf ds1000x6 && cp -r ds1000 ds1000x6 && rm ds1000x6/.done \
+    && "$bin/scenegen" instruct ds1000x6 --per-target 6 && touch ds1000x6/.done
+fi
+if [ ! -f lite8x4k.pth ]; then
+  step "vision adaptation on ds3000 and ds1000 (~60-90 min)"
+  "$bin/mtcm" adapt-vision ds3000 ds1000 --out lite8x4k.pth --from-block 8 --epochs 3
+fi
+step "protocol: $variants, seeds $first.. ($seeds), into protocol/"
+"$bin/mtcm" experiment ds3000 ds1000x6 --out protocol --variants "$variants" --seeds "$seeds" \
+  --first-seed "$first" --delta-c 50 --epochs 2 --embed-dim 256 --lr-schedule cosine --jobs 1 \
+  --landmark-relation 1 --landmark-attention 1 --negation-relation --kin-comparison 1 \
+  --vision-weights lite8x4k.pth
+step "done: protocol/tables.md"
