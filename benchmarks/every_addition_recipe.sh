@@ -7,14 +7,18 @@
 #   benchmarks/every_addition_recipe.sh DIR [VARIANTS [SEEDS [FIRST_SEED]]]
 #
 # VARIANTS defaults to mtcm,lab,lab+tab,full and SEEDS to 5: the whole Table III; the protocol
-# goes into DIR/protocol. About 2 hours before the first run here (2 cores), then 40 to 60
+# goes into DIR/protocol. Without full in VARIANTS, its five seeds are taken from the rows this
+# repository holds (benchmarks/results/every-addition-lite8x4k-...), which `mtcm tables` gathers
+# with the protocol's rows into DIR/table3 (checkpoints of those runs are not kept). About 2 hours before the first run here (2 cores), then 40 to 60
 # minutes a run on two threads. Nothing else should run beside it (README: memory and cores).
 set -euo pipefail
 dir=${1:?usage: every_addition_recipe.sh DIR [VARIANTS [SEEDS [FIRST_SEED]]]}
 variants=${2:-mtcm,lab,lab+tab,full}
 seeds=${3:-5}
 first=${4:-0}
-bin=$(cd "$(dirname "$0")/.." && pwd)/.venv/bin
+repo=$(cd "$(dirname "$0")/.." && pwd)
+bin=$repo/.venv/bin
+full_rows=$repo/benchmarks/results/every-addition-lite8x4k-ds3000+ds1000x6-seeds0-4.csv
 mkdir -p "$dir" && cd "$dir"
 step() { echo "== $(date +%H:%M:%S) $*"; }
 if [ ! -f ds3000/.done ]; then
@@ -41,4 +45,8 @@ step "protocol: $variants, seeds $first.. ($seeds), into protocol/"
   --first-seed "$first" --delta-c 50 --epochs 2 --embed-dim 256 --lr-schedule cosine --jobs 1 \
   --landmark-relation 1 --landmark-attention 1 --negation-relation --kin-comparison 1 \
   --vision-weights lite8x4k.pth
-step "done: protocol/tables.md"
+if [[ ",$variants," != *,full,* ]]; then
+  step "Table III with full's rows from the repository: table3/"
+  "$bin/mtcm" tables protocol "$full_rows" --out table3
+fi
+step "done: protocol/tables.md$([[ ",$variants," != *,full,* ]] && echo ", table3/tables.md")"

@@ -106,8 +106,9 @@ def _compare(args) -> int:
 def _tables(args) -> int:
     from .gather import write_gathered
     rows = write_gathered(args.sources, args.out)
-    print(f"mtcm tables: {len(rows)} runs from {len(args.sources)} sources; tables in "
-          f"{args.out}/tables.md and results.csv")
+    n = len(args.sources)
+    print(f"mtcm tables: {len(rows)} run{'s' * (len(rows) != 1)} from {n} "
+          f"source{'s' * (n != 1)}; tables in {args.out}/tables.md and results.csv")
     return 0
 
 
