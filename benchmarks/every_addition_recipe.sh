@@ -11,11 +11,14 @@
 # repository holds (benchmarks/results/every-addition-lite8x4k-...), which `mtcm tables` gathers
 # with the protocol's rows into DIR/table3 (checkpoints of those runs are not kept). About 2 hours before the first run here (2 cores), then 40 to 60
 # minutes a run on two threads. Nothing else should run beside it (README: memory and cores).
+# JOBS=2 in the environment runs two runs at once, one thread each (1.37 x the runs an hour in
+# benchmarks/bench_experiment_jobs.py; two workers of about 9 GB each on these 23 GB).
 set -euo pipefail
 dir=${1:?usage: every_addition_recipe.sh DIR [VARIANTS [SEEDS [FIRST_SEED]]]}
 variants=${2:-mtcm,lab,lab+tab,full}
 seeds=${3:-5}
 first=${4:-0}
+jobs=${JOBS:-1}
 repo=$(cd "$(dirname "$0")/.." && pwd)
 bin=$repo/.venv/bin
 full_rows=$repo/benchmarks/results/every-addition-lite8x4k-ds3000+ds1000x6-seeds0-4.csv
@@ -42,7 +45,7 @@ if [ ! -f lite8x4k.pth ]; then
 fi
 step "protocol: $variants, seeds $first.. ($seeds), into protocol/"
 "$bin/mtcm" experiment ds3000 ds1000x6 --out protocol --variants "$variants" --seeds "$seeds" \
-  --first-seed "$first" --delta-c 50 --epochs 2 --embed-dim 256 --lr-schedule cosine --jobs 1 \
+  --first-seed "$first" --delta-c 50 --epochs 2 --embed-dim 256 --lr-schedule cosine --jobs "$jobs" \
   --landmark-relation 1 --landmark-attention 1 --negation-relation --kin-comparison 1 \
   --vision-weights lite8x4k.pth
 if [[ ",$variants," != *,full,* ]]; then

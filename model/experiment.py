@@ -6,6 +6,8 @@ The random baseline is the exact expected top-1 of a uniform pick: the mean of 1
 from __future__ import annotations
 
 import csv
+import ctypes
+import gc
 import json
 import math
 import multiprocessing
@@ -67,7 +69,8 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
                      preset_name, split, model_kw or {}, train_kw or {})
              for v, s, dc in plan(variants, seeds, delta_cs)]
     # Every feature cache is built here, once, before any worker could race to build it.
-    # Workers load their own, so with jobs this process keeps only the first (for baselines).
+    # Workers load their own, so with jobs this process keeps only the first, for the baselines,
+    # and drops it before the workers start.
     enc = encoder_kw(TrainConfig(**(train_kw or {})))
     loaded = {}
     for dc in dict.fromkeys(spec.delta_c for spec in specs):
@@ -76,6 +79,12 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
             loaded[dc] = sets
     test = [s for fs in loaded[specs[0].delta_c] for s in fs.samples(split)]
     refs = baselines(test)
+    if jobs > 1:
+        # Workers load their own; this process's copy only gave the baselines, and beside two
+        # workers of about 9 GB its 4.6 GB (ds3000 + ds1000x6) left the kernel 1 GB of 23.
+        del test, sets
+        loaded.clear()
+        release_memory()
     bar = tqdm(total=len(specs), desc="protocol", unit="run", disable=not progress)
     rows: dict[int, dict] = {}
 
@@ -107,6 +116,17 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
                 raise WorkerDied(_worker_died(specs, rows, jobs, out)) from e
     bar.close()
     return [rows[i] for i in range(len(specs))]  # plan order, however the runs finished
+
+
+def release_memory() -> None:
+    """Free what was dropped and hand the heap's free pages back to the kernel: the features are
+    many arrays of 10 to 20 KB, below glibc's mmap threshold, so freeing them alone would leave
+    the pages with this process."""
+    gc.collect()
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc: the memory is free for this process only
+        pass
 
 
 def _worker_died(specs, rows, jobs, out) -> str:

@@ -4,17 +4,20 @@ them."""
 from __future__ import annotations
 
 import csv
+import gc
 import multiprocessing
 import os
 import signal
 import threading
 import time
+import weakref
 from concurrent.futures.process import BrokenProcessPool
 
 import pytest
 import torch
 
 from model.cli import main as mtcm
+from model import experiment
 from model.errors import WorkerDied
 from model.experiment import run_protocol
 
@@ -27,9 +30,27 @@ def weights(run_dir):
     return torch.load(run_dir / "best.pt", weights_only=False)["model"]
 
 
-def test_two_jobs_give_the_rows_and_weights_of_one(tiny, tmp_path):
+def test_two_jobs_give_the_rows_and_weights_of_one(tiny, tmp_path, monkeypatch):
     one = run_protocol([str(tiny)], tmp_path / "one", jobs=1, **PROTOCOL)
+    # With workers, which load their own features, this process must not hold its copy (4.6 GB
+    # on ds3000 + ds1000x6) while they run: each table written after a run checks that.
+    loaded, alive = [], []
+    real_load, real_write = experiment.load_sets, experiment.write_tables
+
+    def load_sets(*a, **kw):
+        sets = real_load(*a, **kw)
+        loaded.extend(weakref.ref(fs) for fs in sets)
+        return sets
+
+    def write_tables(*a, **kw):
+        gc.collect()
+        alive.append(sum(r() is not None for r in loaded))
+        return real_write(*a, **kw)
+
+    monkeypatch.setattr(experiment, "load_sets", load_sets)
+    monkeypatch.setattr(experiment, "write_tables", write_tables)
     two = run_protocol([str(tiny)], tmp_path / "two", jobs=2, **PROTOCOL)
+    assert len(loaded) == 2 and alive == [0, 0, 0]  # two delta_c's sets, none kept, three runs
     assert [(r["variant"], r["delta_c"]) for r in two] == [("mtcm", 50), ("full", 50),
                                                            ("full", 0)]  # plan order
     assert one == two
