@@ -13,7 +13,8 @@ import math
 import multiprocessing
 import os
 import statistics
-from concurrent.futures import ProcessPoolExecutor, as_completed
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +27,7 @@ from scenegen.dataset import write_json_atomic
 from .config import TrainConfig, preset
 from .errors import WorkerDied
 from .features import cache_key, file_digest
+from .progress import PROGRESS, WorkerBars
 from .train import encoder_kw, evaluate, load_checkpoint, load_sets, train
 
 PAPER_ORDER = ("mtcm", "lab", "lab+tab", "full")
@@ -52,16 +54,19 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
                  delta_cs=(50,), epochs: int = 30, preset_name: str = "cpu", split: str = "test",
                  progress: bool = True, model_kw: dict | None = None,
                  train_kw: dict | None = None, jobs: int = 1,
-                 threads: int | None = None) -> list[dict]:
+                 threads: int | None = None, poll_seconds: float = 2.0) -> list[dict]:
     """``model_kw`` / ``train_kw``: ModelConfig / TrainConfig fields shared by every run.
 
     ``jobs`` runs that many runs at once, each in its own process with ``threads`` threads
     (default: the cores this process may use, shared out; with one job, torch's own setting).
     The runs are independent and seeded, so the rows do not depend on ``jobs`` at a given
     thread count (tested).  Every run resumes from its own ``last.pt``, so a protocol stopped
-    half way picks up where it was; the tables are rewritten after every finished run."""
+    half way picks up where it was; the tables are rewritten after every finished run.
+    With workers, each writes its run's progress file and this process draws a bar per running
+    run from them, every ``poll_seconds``."""
     if jobs < 1:
         raise ValueError(f"jobs must be at least 1, got {jobs}")
+    started = time.time()  # workers' progress files older than this are an earlier command's
     if unknown := [v for v in variants if v not in PAPER_ORDER]:  # before the features load
         raise ValueError(f"variants must be among {', '.join(PAPER_ORDER)}, got {unknown}")
     out = Path(out)
@@ -108,12 +113,21 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
         threads = threads or max(1, len(os.sched_getaffinity(0)) // jobs)
         with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
                                  initializer=torch.set_num_threads, initargs=(threads,)) as pool:
-            futures = {pool.submit(one_run, spec): i for i, spec in enumerate(specs)}
+            futures = {pool.submit(one_run, spec, report=True): i
+                       for i, spec in enumerate(specs)}
+            bars = WorkerBars([spec.run_dir for spec in specs], started, progress)
+            waiting = set(futures)
             try:
-                for f in as_completed(futures):
-                    done(futures[f], f.result())
+                while waiting:
+                    finished, waiting = wait(waiting, timeout=poll_seconds,
+                                             return_when=FIRST_COMPLETED)
+                    for f in finished:
+                        done(futures[f], f.result())
+                    bars.refresh({futures[f] for f in waiting})
             except BrokenProcessPool as e:
                 raise WorkerDied(_worker_died(specs, rows, jobs, out)) from e
+            finally:
+                bars.close()
     bar.close()
     return [rows[i] for i in range(len(specs))]  # plan order, however the runs finished
 
@@ -165,11 +179,13 @@ class RunSpec:
 _WORKER_SETS: dict = {}
 
 
-def one_run(spec: RunSpec, sets=None, progress: bool = False) -> dict:
+def one_run(spec: RunSpec, sets=None, progress: bool = False, report: bool = False) -> dict:
     """Train (or resume, or find finished) one run, then score its best checkpoint.  ``sets``:
     the loaded features; a worker process, given none, loads them from the caches.
     ``progress``: the run's own epoch bars and val lines, under the protocol's bar, which moves
-    once a run (an hour a run on ds3000 + ds1000x6); one run at a time only, so they stay legible."""
+    once a run (an hour a run on ds3000 + ds1000x6); one run at a time only, so they stay legible.
+    ``report``: write the run's progress file instead, from which a protocol with workers draws
+    their bars (``progress.WorkerBars``)."""
     if sets is None:
         if spec.delta_c not in _WORKER_SETS:
             _WORKER_SETS.clear()  # one delta_c's features at a time in memory
@@ -178,7 +194,8 @@ def one_run(spec: RunSpec, sets=None, progress: bool = False) -> dict:
         sets = _WORKER_SETS[spec.delta_c]
     tcfg = TrainConfig(epochs=spec.epochs, seed=spec.seed, delta_c=spec.delta_c, **spec.train_kw)
     train(list(spec.roots), preset(spec.preset_name, variant=spec.variant, **spec.model_kw),
-          tcfg, spec.run_dir, progress=progress, resume=True, sets=sets)
+          tcfg, spec.run_dir, progress=progress, resume=True, sets=sets,
+          progress_file=Path(spec.run_dir) / PROGRESS if report else None)
     saved, key = Path(spec.run_dir) / f"score-{spec.split}.json", score_key(spec, sets)
     if (row := saved_score(saved, key)) is not None:
         return row

@@ -19,6 +19,7 @@ from .config import ModelConfig, TrainConfig
 from .data import FeatureSet, Sample, collate, collate_negatives, landmarks, subset
 from .features import BOX_SLOTS, FeatureStore
 from .network import build
+from .progress import ProgressFile
 
 
 def seed_everything(seed: int) -> torch.Generator:
@@ -141,7 +142,8 @@ def fit_dims(cfg: ModelConfig, sets: list[FeatureSet]) -> ModelConfig:
 
 def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path,
           progress: bool = True, resume: bool = False, sets=None,
-          checkpoint_seconds: float | None = 600.0) -> dict:
+          checkpoint_seconds: float | None = 600.0,
+          progress_file: str | Path | None = None) -> dict:
     """Train on the train splits of ``roots``, validate on their val splits each epoch, keep
     the best checkpoint (``best.pt``) and the last (``last.pt``, for resume).
 
@@ -149,7 +151,11 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
     the last one (None: at epoch ends only), because an epoch over a large dataset takes an
     hour here and a run killed in it would lose that hour.  Such a checkpoint holds the next
     batch's index, the epoch's running loss sums and the generator as the epoch began (its
-    batch order is drawn again from it), so a run resumed from it equals one never stopped."""
+    batch order is drawn again from it), so a run resumed from it equals one never stopped.
+
+    ``progress_file``: where the run is, written now and then as JSON (``progress.ProgressFile``)
+    for a process that shows the progress of runs it cannot draw itself (``mtcm experiment
+    --jobs``)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     sets = sets or load_sets(roots, tcfg.delta_c, progress, **encoder_kw(tcfg))
@@ -182,6 +188,7 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
     if world > 1:  # DDP averages gradients over processes after each backward
         net = torch.nn.parallel.DistributedDataParallel(model)
     progress = progress and rank == 0
+    reporter = ProgressFile(progress_file) if progress_file is not None and rank == 0 else None
     saved_at = time.monotonic()
     for epoch in range(start, tcfg.epochs):
         model.train()
@@ -234,6 +241,8 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
             opt.step()
             totals.update({k: v.item() * len(chunk) for k, v in losses.items()})
             bar.set_postfix(loss=f"{losses['total'].item():.3f}")
+            if reporter:
+                reporter.batch(epoch + 1, tcfg.epochs, b + 1, steps, losses["total"].item())
             if (rank == 0 and checkpoint_seconds is not None and b + 1 < steps
                     and time.monotonic() - saved_at >= checkpoint_seconds):
                 save(out / "last.pt", model, cfg, tcfg, roots, epoch, best, history, opt, stale,
@@ -245,6 +254,8 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
         if progress:
             tqdm.write(f"epoch {epoch + 1}: loss {history[-1]['loss_total']:.4f}  "
                        f"val top-1 {val['top1']:.3f}  source {val['source']:.3f}")
+        if reporter:
+            reporter.epoch_end(epoch + 1, val["top1"])
         stale = 0 if val["top1"] > best else stale + 1
         if val["top1"] > best:
             best = val["top1"]

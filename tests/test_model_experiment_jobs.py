@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import gc
+import json
 import multiprocessing
 import os
 import signal
@@ -77,7 +78,6 @@ def test_a_rerun_reuses_each_finished_runs_score_until_its_inputs_change(tiny, t
     """Scoring is minutes a run on big test splits, so a rerun takes a finished run's saved
     score, but only while its checkpoint, split and data are those it was scored on; a
     damaged score file is scored anew, never an error."""
-    import json
     import model.experiment as experiment
     protocol = {**PROTOCOL, "variants": ("mtcm",), "delta_cs": (50,)}
     first = run_protocol([str(tiny)], tmp_path, jobs=1, **protocol)
@@ -231,3 +231,17 @@ def test_mistyped_variants_and_delta_cs_are_refused_before_any_feature_loads(tmp
         assert says in capsys.readouterr().err
     with pytest.raises(ValueError, match=r"variants must be among .*, got \['ful'\]"):
         run_protocol([missing], tmp_path, variants=("ful",), progress=False)
+
+
+def test_workers_runs_show_their_bars_in_the_protocol_process(tiny, tmp_path, capsys):
+    """Workers draw nothing themselves (their lines would garble each other's); the protocol
+    process draws a bar per running run from the progress file each run writes."""
+    rows = run_protocol([str(tiny)], tmp_path, jobs=2, poll_seconds=0.05,
+                        **{**PROTOCOL, "progress": True})
+    err = capsys.readouterr().err
+    for name in ("mtcm-dc50-s0", "full-dc50-s0", "full-dc0-s0"):
+        state = json.loads((tmp_path / "runs" / name / "progress.json").read_text())
+        assert state["epoch"] == state["epochs"] == 1 and state["step"] == state["steps"]
+        assert 0 <= state["val_top1"] <= 1
+        assert f"{name}:" in err and "batch" in err
+    assert len(rows) == 3
