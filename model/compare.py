@@ -19,9 +19,10 @@ from scipy import stats
 KEY = ("variant", "delta_c", "seed")
 
 
-def read_results(folder: str | Path) -> dict[tuple, dict]:
+def read_results(folder: str | Path, counts: bool = False) -> dict[tuple, dict]:
     """A protocol's rows by (variant, delta_c, seed), metrics as floats.  A folder without
-    ``results.csv``, a row without a key or a metric that is not a number fails, naming it."""
+    ``results.csv``, a row without a key or a metric that is not a number fails, naming it.
+    ``counts``: each row's ``n`` too (the test instructions it scored), a whole number."""
     path = Path(folder) if Path(folder).suffix == ".csv" else Path(folder) / "results.csv"
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file (is {folder} an mtcm experiment "
@@ -31,6 +32,8 @@ def read_results(folder: str | Path) -> dict[tuple, dict]:
         missing = [k for k in (*KEY, "top1") if k not in (reader.fieldnames or [])]
         if missing:
             raise ValueError(f"{path}: no column {', '.join(missing)}")
+        if counts and "n" not in reader.fieldnames:
+            raise ValueError(f"{path}: no column n (the test instructions each run scored)")
         rows = {}
         for line, row in enumerate(reader, start=2):
             try:
@@ -38,7 +41,11 @@ def read_results(folder: str | Path) -> dict[tuple, dict]:
             except (TypeError, ValueError):
                 raise ValueError(f"{path}:{line}: delta_c and seed must be whole numbers, got "
                                  f"{row['delta_c']!r}, {row['seed']!r}") from None
-            metrics = {}
+            try:
+                metrics = {"n": int(row["n"])} if counts else {}
+            except (TypeError, ValueError):
+                raise ValueError(f"{path}:{line}: n, delta_c and seed must be whole numbers, got "
+                                 f"{row['n']!r}, {row['delta_c']!r}, {row['seed']!r}") from None
             for name in metric_names(reader.fieldnames):
                 if row[name] in ("", None):
                     continue  # a layout this run's test split did not have

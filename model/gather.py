@@ -9,11 +9,10 @@ two different rows for one (variant, delta_c, seed), folders whose baselines dis
 """
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
-from .compare import KEY, read_results
+from .compare import read_results
 from .experiment import BASELINES, PAPER_ORDER, write_tables
 
 
@@ -26,14 +25,14 @@ def gather(sources: list[str | Path]) -> tuple[list[dict], dict, dict]:
     baselines: tuple[dict, str] | None = None
     for source in sources:
         path = Path(source) if Path(source).suffix == ".csv" else Path(source) / "results.csv"
-        metrics = read_results(path)
-        for key, n in _counts(path).items():
+        for key, metrics in read_results(path, counts=True).items():
+            n = metrics.pop("n")
             if key[0] not in PAPER_ORDER:  # a table would leave it out without a word
                 raise ValueError(f"{path}: variant {key[0]!r} is not one of "
                                  f"{', '.join(PAPER_ORDER)}")
             counts.setdefault(n, f"{path} ({key[0]} dc{key[1]} s{key[2]})")
             row = {"variant": key[0], "seed": key[2], "delta_c": key[1], "n": n,
-                   **metrics[key]}
+                   **metrics}
             if key in rows and rows[key][0] != row:
                 raise ValueError(f"{key[0]} dc{key[1]} s{key[2]} has two different rows: in "
                                  f"{rows[key][1]} top-1 {rows[key][0]['top1']} and in {path} "
@@ -61,22 +60,6 @@ def write_gathered(sources: list[str | Path], out: str | Path) -> list[dict]:
     rows, chance, ceiling = gather(sources)
     write_tables(rows, chance, ceiling, Path(out))
     return rows
-
-
-def _counts(path: Path) -> dict[tuple, int]:
-    """Each row's number of test instructions (``n``): rows of one table must share it."""
-    with open(path, newline="") as f:
-        reader = csv.DictReader(f)
-        if "n" not in (reader.fieldnames or []):
-            raise ValueError(f"{path}: no column n (the test instructions each run scored)")
-        out = {}
-        for line, row in enumerate(reader, start=2):
-            try:
-                out[tuple(int(row[k]) if k != "variant" else row[k] for k in KEY)] = int(row["n"])
-            except ValueError:
-                raise ValueError(f"{path}:{line}: n, delta_c and seed must be whole numbers, got "
-                                 f"{row['n']!r}, {row['delta_c']!r}, {row['seed']!r}")
-        return out
 
 
 def _baselines(path: Path) -> tuple[dict, dict]:
