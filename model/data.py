@@ -3,12 +3,14 @@ features only."""
 from __future__ import annotations
 
 import random
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 
 from .features import FeatureStore, source_slot
+from .memory import release_memory
 
 
 @dataclass
@@ -26,6 +28,29 @@ class Sample:
     memo: dict = field(default_factory=dict, repr=False, compare=False)
 
 
+# The per-object kinds: collate reads them from stacked tables only.  Text stays per
+# instruction, as its arrays differ in length.
+OBJECT_KINDS = ("target", "context", "relation")
+
+
+class Rows(Mapping):
+    """One kind's features by (scene, object) key, read out of its stacked table.  Keeping the
+    loaded per-key arrays beside the table held that kind twice: about 1.2 GB of a protocol
+    worker's 9 to 10 GB on ds3000 + ds1000x6.  A row is a view of the table, of its dtype."""
+
+    def __init__(self, index: dict, table: torch.Tensor):
+        self.index, self.table = index, table
+
+    def __getitem__(self, key) -> np.ndarray:
+        return self.table[self.index[key]].numpy()
+
+    def __iter__(self):
+        return iter(self.index)
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+
 class FeatureSet:
     """Features and samples of one dataset folder."""
 
@@ -35,6 +60,10 @@ class FeatureSet:
         self.scenes = store.ds.scene_index()
         self.index = index
         self._tables: dict[str, tuple] = {}
+        for kind in OBJECT_KINDS:  # each kind kept once, stacked (``Rows``)
+            self.feats[kind] = Rows(*self.table(kind))
+            self._tables[kind] = (self.feats[kind], *self._tables[kind][1:])
+        release_memory()  # the per-key arrays' pages, which freeing alone keeps in the heap
 
     def table(self, kind: str) -> tuple[dict, torch.Tensor]:
         """The row of each (scene, object) key and ``feats[kind]`` stacked, as stored (float16
@@ -43,9 +72,12 @@ class FeatureSet:
         src = self.feats[kind]
         hit = self._tables.get(kind)
         if hit is None or hit[0] is not src:
-            keys = list(src)
-            hit = (src, {k: i for i, k in enumerate(keys)},
-                   torch.from_numpy(np.stack([np.asarray(src[k]) for k in keys])))
+            if isinstance(src, Rows):
+                hit = (src, src.index, src.table)
+            else:
+                keys = list(src)
+                hit = (src, {k: i for i, k in enumerate(keys)},
+                       torch.from_numpy(np.stack([np.asarray(src[k]) for k in keys])))
             self._tables[kind] = hit
         return hit[1], hit[2]
 

@@ -6,8 +6,6 @@ The random baseline is the exact expected top-1 of a uniform pick: the mean of 1
 from __future__ import annotations
 
 import csv
-import ctypes
-import gc
 import json
 import math
 import multiprocessing
@@ -27,6 +25,7 @@ from scenegen.dataset import write_json_atomic
 from .config import TrainConfig, preset
 from .errors import WorkerDied
 from .features import cache_key, file_digest
+from .memory import release_memory
 from .progress import PROGRESS, WorkerBars
 from .train import encoder_kw, evaluate, load_checkpoint, load_sets, train
 
@@ -130,17 +129,6 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
                 bars.close()
     bar.close()
     return [rows[i] for i in range(len(specs))]  # plan order, however the runs finished
-
-
-def release_memory() -> None:
-    """Free what was dropped and hand the heap's free pages back to the kernel: the features are
-    many arrays of 10 to 20 KB, below glibc's mmap threshold, so freeing them alone would leave
-    the pages with this process."""
-    gc.collect()
-    try:
-        ctypes.CDLL("libc.so.6").malloc_trim(0)
-    except (OSError, AttributeError):  # not glibc: the memory is free for this process only
-        pass
 
 
 def _worker_died(specs, rows, jobs, out) -> str:

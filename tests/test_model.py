@@ -6,6 +6,7 @@ import json
 import shutil
 import statistics
 
+import numpy as np
 import pytest
 import torch
 
@@ -62,6 +63,26 @@ def test_collate_gathers_each_candidates_own_features(tiny):
     assert batch["owner"].tolist() == [i for i, s in enumerate(a + b)
                                        for _ in s.scene["objects"]]
     assert len(batch["like"]) == len(batch["owner"])
+
+
+def test_feature_sets_keep_each_object_kind_once_as_its_stacked_table(tiny):
+    """The per-key arrays loaded from the cache and the stacked table held each object kind
+    twice (1.2 GB a protocol worker); each key now reads a view of its table's row, the
+    cached values unchanged."""
+    from model.data import OBJECT_KINDS, Rows
+    from model.train import load_sets
+    fs = load_sets([tiny], 50, progress=False)[0]
+    keys = fs.store.keys()
+    for kind in OBJECT_KINDS:
+        index, table = fs.table(kind)
+        rows = fs.feats[kind]
+        assert isinstance(rows, Rows) and rows.table is table and len(rows) == len(table)
+        stored = (torch.load(fs.store.cache_dir / f"{kind}-{keys[kind]}.pt", weights_only=False)
+                  if kind in keys else fs.store.load()[kind])
+        assert set(rows) == set(stored) and len(stored) > 10
+        for key, value in stored.items():
+            assert np.shares_memory(rows[key], table.numpy())
+            assert rows[key].dtype == value.dtype and np.array_equal(rows[key], value)
 
 
 def test_attention_in_unit_range_and_masks_features(sets):
