@@ -30,7 +30,7 @@ if missing:
     sys.exit(f"no cache for {', '.join(missing)} in {store.cache_dir} (train once to build it)")
 before = rss()
 if how == "baseline":
-    feats = store.load()
+    feats = store.load()  # kept alive with the tables, as FeatureSet held both
     tables = {k: torch.from_numpy(np.stack([np.asarray(v) for v in feats[k].values()]))
               for k in OBJECT_KINDS}
     release_memory()

@@ -35,8 +35,8 @@ OBJECT_KINDS = ("target", "context", "relation")
 
 class Rows(Mapping):
     """One kind's features by (scene, object) key, read out of its stacked table.  Keeping the
-    loaded per-key arrays beside the table held that kind twice: about 1.2 GB of a protocol
-    worker's 9 to 10 GB on ds3000 + ds1000x6.  A row is a view of the table, of its dtype."""
+    loaded per-key arrays beside the table held that kind twice: 0.82 GB of a protocol
+    worker's 9 to 10 GB on ds3000 + ds1000x6 (benchmarks/feature_memory.py).  A row is a view of the table, of its dtype."""
 
     def __init__(self, index: dict, table: torch.Tensor):
         self.index, self.table = index, table
@@ -62,7 +62,7 @@ class FeatureSet:
         self._tables: dict[str, tuple] = {}
         for kind in OBJECT_KINDS:  # each kind kept once, stacked (``Rows``)
             self.feats[kind] = Rows(*self.table(kind))
-            self._tables[kind] = (self.feats[kind], *self._tables[kind][1:])
+        self._tables.clear()  # its entries held the per-key arrays; table() rereads each Rows
         release_memory()  # the per-key arrays' pages, which freeing alone keeps in the heap
 
     def table(self, kind: str) -> tuple[dict, torch.Tensor]:

@@ -67,7 +67,7 @@ def test_collate_gathers_each_candidates_own_features(tiny):
 
 def test_feature_sets_keep_each_object_kind_once_as_its_stacked_table(tiny):
     """The per-key arrays loaded from the cache and the stacked table held each object kind
-    twice (1.2 GB a protocol worker); each key now reads a view of its table's row, the
+    twice (0.82 GB a protocol worker); each key now reads a view of its table's row, the
     cached values unchanged."""
     from model.data import OBJECT_KINDS, Rows
     from model.train import load_sets
