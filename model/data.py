@@ -36,7 +36,8 @@ OBJECT_KINDS = ("target", "context", "relation")
 class Rows(Mapping):
     """One kind's features by (scene, object) key, read out of its stacked table.  Keeping the
     loaded per-key arrays beside the table held that kind twice: 0.82 GB of a protocol
-    worker's 9 to 10 GB on ds3000 + ds1000x6 (benchmarks/feature_memory.py).  A row is a view of the table, of its dtype."""
+    worker's 9 to 10 GB on ds3000 + ds1000x6 (benchmarks/feature_memory.py).  A row is a view
+    of the table, of its dtype."""
 
     def __init__(self, index: dict, table: torch.Tensor):
         self.index, self.table = index, table
