@@ -13,12 +13,15 @@
 # minutes a run on two threads. Nothing else should run beside it (README: memory and cores).
 # JOBS=2 in the environment runs two runs at once, one thread each (1.37 x the runs an hour in
 # benchmarks/bench_experiment_jobs.py; two workers of about 9 GB each on these 23 GB).
+# OUT=NAME puts the protocol in DIR/NAME instead, for runs outside one seed range (seed 2's
+# LAB + TAB after seeds 3-4 on a rebuilt machine) beside the same data and adaptation.
 set -euo pipefail
 dir=${1:?usage: every_addition_recipe.sh DIR [VARIANTS [SEEDS [FIRST_SEED]]]}
 variants=${2:-mtcm,lab,lab+tab,full}
 seeds=${3:-5}
 first=${4:-0}
 jobs=${JOBS:-1}
+out=${OUT:-protocol}
 repo=$(cd "$(dirname "$0")/.." && pwd)
 bin=$repo/.venv/bin
 full_rows=$repo/benchmarks/results/every-addition-lite8x4k-ds3000+ds1000x6-seeds0-4.csv
@@ -43,13 +46,13 @@ if [ ! -f lite8x4k.pth ]; then
   step "vision adaptation on ds3000 and ds1000 (~60-90 min)"
   "$bin/mtcm" adapt-vision ds3000 ds1000 --out lite8x4k.pth --from-block 8 --epochs 3
 fi
-step "protocol: $variants, seeds $first.. ($seeds), into protocol/"
-"$bin/mtcm" experiment ds3000 ds1000x6 --out protocol --variants "$variants" --seeds "$seeds" \
+step "protocol: $variants, seeds $first.. ($seeds), into $out/"
+"$bin/mtcm" experiment ds3000 ds1000x6 --out "$out" --variants "$variants" --seeds "$seeds" \
   --first-seed "$first" --delta-c 50 --epochs 2 --embed-dim 256 --lr-schedule cosine --jobs "$jobs" \
   --landmark-relation 1 --landmark-attention 1 --negation-relation --kin-comparison 1 \
   --vision-weights lite8x4k.pth
 if [[ ",$variants," != *,full,* ]]; then
   step "Table III with full's rows from the repository: table3/"
-  "$bin/mtcm" tables protocol "$full_rows" --out table3
+  "$bin/mtcm" tables "$out" "$full_rows" --out "table3${OUT:+-$OUT}"
 fi
-step "done: protocol/tables.md$([[ ",$variants," != *,full,* ]] && echo ", table3/tables.md")"
+step "done: $out/tables.md$([[ ",$variants," != *,full,* ]] && echo ", table3${OUT:+-$OUT}/tables.md")"
