@@ -22,6 +22,7 @@ seeds=${3:-5}
 first=${4:-0}
 jobs=${JOBS:-1}
 out=${OUT:-protocol}
+table3=table3${OUT:+-$OUT}
 repo=$(cd "$(dirname "$0")/.." && pwd)
 bin=$repo/.venv/bin
 full_rows=$repo/benchmarks/results/every-addition-lite8x4k-ds3000+ds1000x6-seeds0-4.csv
@@ -52,7 +53,7 @@ step "protocol: $variants, seeds $first.. ($seeds), into $out/"
   --landmark-relation 1 --landmark-attention 1 --negation-relation --kin-comparison 1 \
   --vision-weights lite8x4k.pth
 if [[ ",$variants," != *,full,* ]]; then
-  step "Table III with full's rows from the repository: table3/"
-  "$bin/mtcm" tables "$out" "$full_rows" --out "table3${OUT:+-$OUT}"
+  step "Table III with full's rows from the repository: $table3/"
+  "$bin/mtcm" tables "$out" "$full_rows" --out "$table3"
 fi
-step "done: $out/tables.md$([[ ",$variants," != *,full,* ]] && echo ", table3${OUT:+-$OUT}/tables.md")"
+step "done: $out/tables.md$([[ ",$variants," != *,full,* ]] && echo ", $table3/tables.md")"
