@@ -13,8 +13,10 @@
 # minutes a run on two threads. Nothing else should run beside it (README: memory and cores).
 # JOBS=2 in the environment runs two runs at once, one thread each (1.37 x the runs an hour in
 # benchmarks/bench_experiment_jobs.py; two workers of about 9 GB each on these 23 GB).
-# OUT=NAME puts the protocol in DIR/NAME instead, for runs outside one seed range (seed 2's
-# LAB + TAB after seeds 3-4 on a rebuilt machine) beside the same data and adaptation.
+# OUT=NAME puts the protocol in DIR/NAME instead, beside the same data and adaptation.
+# SKIP=RUNS leaves those runs of the plan out (mtcm experiment --skip), so that on a rebuilt
+# machine the runs still missing share one pool: the five of Table III after session 29 are
+#   SKIP=mtcm:2,lab:2,mtcm:3,lab:3 JOBS=2 benchmarks/every_addition_recipe.sh DIR mtcm,lab,lab+tab 3 2
 set -euo pipefail
 dir=${1:?usage: every_addition_recipe.sh DIR [VARIANTS [SEEDS [FIRST_SEED]]]}
 variants=${2:-mtcm,lab,lab+tab,full}
@@ -51,7 +53,7 @@ step "protocol: $variants, seeds $first.. ($seeds), into $out/"
 "$bin/mtcm" experiment ds3000 ds1000x6 --out "$out" --variants "$variants" --seeds "$seeds" \
   --first-seed "$first" --delta-c 50 --epochs 2 --embed-dim 256 --lr-schedule cosine --jobs "$jobs" \
   --landmark-relation 1 --landmark-attention 1 --negation-relation --kin-comparison 1 \
-  --vision-weights lite8x4k.pth
+  --vision-weights lite8x4k.pth ${SKIP:+--skip "$SKIP"}
 if [[ ",$variants," != *,full,* ]]; then
   step "Table III with full's rows from the repository: $table3/"
   "$bin/mtcm" tables "$out" "$full_rows" --out "$table3"

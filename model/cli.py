@@ -4,7 +4,7 @@
     mtcm eval CHECKPOINT DATASET [--split test] [--json]
     mtcm predict CHECKPOINT DATASET --run NAME [--split test]
     mtcm experiment DATASET... --out DIR [--seeds 5 --variants mtcm,lab,lab+tab,full
-                                          --delta-c 0,50,100 --jobs 2]
+                                          --delta-c 0,50,100 --jobs 2 --skip mtcm:3]
     mtcm explain CHECKPOINT DATASET --out DIR [--split test --n 8]
     mtcm compare BASE_EXPERIMENT NEW_EXPERIMENT [--out compare.md]
     mtcm tables EXPERIMENT_OR_CSV... --out DIR
@@ -85,7 +85,7 @@ def _experiment(args) -> int:
     seeds = tuple(range(args.first_seed, args.first_seed + args.seeds))
     rows = run_protocol(args.datasets, args.out, args.variants, seeds, args.delta_c,
                         args.epochs, args.preset, args.split, progress=not args.quiet,
-                        model_kw=model_kw, train_kw=train_kw, jobs=args.jobs)
+                        model_kw=model_kw, train_kw=train_kw, jobs=args.jobs, skip=args.skip)
     print(f"mtcm experiment: {len(rows)} runs; tables in {args.out}/tables.md and results.csv")
     return 0
 
@@ -195,6 +195,17 @@ def _variant(text: str) -> str:
     if text not in VARIANTS:
         raise ValueError(text)
     return text
+
+
+def _run_name(text: str) -> tuple[str, int, int | None]:
+    """VARIANT:SEED or VARIANT:SEED:DELTA_C, as (variant, seed, delta_c or None)."""
+    parts = text.split(":")
+    if len(parts) not in (2, 3):
+        raise ValueError(text)
+    numbers = [int(x) for x in parts[1:]]  # ValueError on a word
+    if min(numbers) < 0:
+        raise ValueError(text)
+    return (_variant(parts[0]), numbers[0], numbers[1] if len(numbers) == 2 else None)
 
 
 def _not_negative(what: str):
@@ -335,6 +346,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--delta-c", type=_listed(_whole_not_negative("--delta-c"),
                                              "a whole number of pixels >= 0"),
                    default=(50,), dest="delta_c", help="e.g. 0,25,50,75,100,125,150")
+    p.add_argument("--skip", type=_listed(_run_name, "VARIANT:SEED or VARIANT:SEED:DELTA_C"),
+                   default=(), metavar="RUNS",
+                   help="runs of the plan to leave out, e.g. mtcm:3,lab:3 (made elsewhere; "
+                   "`mtcm tables` joins their rows), so the missing ones share one pool of jobs")
     p.add_argument("--epochs", type=_at_least_one("--epochs"), default=30)
     p.add_argument("--preset", choices=["cpu", "paper"], default="cpu")
     p.add_argument("--split", default="test")

@@ -49,11 +49,29 @@ def plan(variants, seeds, delta_cs) -> list[tuple[str, int, int]]:
     return combos
 
 
+def leave_out(combos, skip) -> list[tuple[str, int, int]]:
+    """The plan without the runs named in ``skip``: (variant, seed, delta_c), where a delta_c of
+    None names that variant and seed at every delta_c.  For a protocol whose other runs were
+    made elsewhere (their rows join this one's with ``mtcm tables``).  A name that matches no
+    run of the plan is refused, since a mistyped one would quietly redo what it meant to skip."""
+    def named(run, name):
+        return run[:2] == name[:2] and name[2] in (None, run[2])
+    if stray := [n for n in skip if not any(named(run, n) for run in combos)]:
+        listed = ", ".join(":".join(str(x) for x in n if x is not None) for n in stray)
+        raise ValueError(f"--skip names runs that are not in the plan: {listed} (the plan: "
+                         + ", ".join(f"{v}:{s}:{dc}" for v, s, dc in combos) + ")")
+    kept = [run for run in combos if not any(named(run, n) for n in skip)]
+    if not kept:
+        raise ValueError("--skip leaves out every run of the plan")
+    return kept
+
+
 def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=(0, 1, 2, 3, 4),
                  delta_cs=(50,), epochs: int = 30, preset_name: str = "cpu", split: str = "test",
                  progress: bool = True, model_kw: dict | None = None,
                  train_kw: dict | None = None, jobs: int = 1,
-                 threads: int | None = None, poll_seconds: float = 2.0) -> list[dict]:
+                 threads: int | None = None, poll_seconds: float = 2.0,
+                 skip=()) -> list[dict]:
     """``model_kw`` / ``train_kw``: ModelConfig / TrainConfig fields shared by every run.
 
     ``jobs`` runs that many runs at once, each in its own process with ``threads`` threads
@@ -62,7 +80,8 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
     thread count (tested).  Every run resumes from its own ``last.pt``, so a protocol stopped
     half way picks up where it was; the tables are rewritten after every finished run.
     With workers, each writes its run's progress file and this process draws a bar per running
-    run from them, every ``poll_seconds``."""
+    run from them, every ``poll_seconds``.  ``skip``: runs of the plan to leave out
+    (``leave_out``), so that the runs still missing from a protocol share one pool of jobs."""
     if jobs < 1:
         raise ValueError(f"jobs must be at least 1, got {jobs}")
     started = time.time()  # workers' progress files older than this are an earlier command's
@@ -71,7 +90,7 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
     out = Path(out)
     specs = [RunSpec(tuple(roots), str(out / "runs" / f"{v}-dc{dc}-s{s}"), v, s, dc, epochs,
                      preset_name, split, model_kw or {}, train_kw or {})
-             for v, s, dc in plan(variants, seeds, delta_cs)]
+             for v, s, dc in leave_out(plan(variants, seeds, delta_cs), skip)]
     # Every feature cache is built here, once, before any worker could race to build it.
     # Workers load their own, so with jobs this process keeps only the first, for the baselines,
     # and drops it before the workers start.

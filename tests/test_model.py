@@ -385,6 +385,22 @@ def test_experiment_plan():
     assert plan(("mtcm",), (0,), (25, 75)) == [("mtcm", 0, 25), ("full", 0, 25), ("full", 0, 75)]
 
 
+def test_skipped_runs_leave_the_plan_and_a_stray_name_is_refused():
+    from model.experiment import leave_out, plan
+    runs = plan(("mtcm", "full"), (3, 4), (0, 50))
+    assert leave_out(runs, [("mtcm", 3, None), ("full", 4, 0)]) == [
+        ("full", 3, 50), ("mtcm", 4, 50), ("full", 4, 50), ("full", 3, 0)]
+    assert leave_out(runs, [("full", 3, None)]) == [
+        ("mtcm", 3, 50), ("mtcm", 4, 50), ("full", 4, 50), ("full", 4, 0)]  # both delta_cs
+    for stray, says in (([("lab", 3, None)], "not in the plan: lab:3 "),
+                        ([("mtcm", 3, 0)], "not in the plan: mtcm:3:0 "),
+                        ([("mtcm", 3, None), ("full", 5, None)], "not in the plan: full:5 ")):
+        with pytest.raises(ValueError, match=says):
+            leave_out(runs, stray)
+    with pytest.raises(ValueError, match="leaves out every run"):
+        leave_out(plan(("mtcm",), (0,), (50,)), [("mtcm", 0, 50)])
+
+
 def test_two_process_torchrun_equals_one_process(tiny, tmp_path):
     """DDP over gloo: 2 processes on half batches reach the same accuracy as 1 process.
 

@@ -220,6 +220,24 @@ def test_a_protocol_split_over_machines_gathers_into_one_table(tiny, tmp_path, c
     assert "--seeds must be at least 1" in capsys.readouterr().err
 
 
+def test_skip_runs_only_the_missing_runs_of_a_plan(tiny, tmp_path, capsys):
+    """Seed 0 was made elsewhere: --skip mtcm:0 trains seed 1 alone, and a skip that names no
+    run of the plan, or is no run's name, stops the command before any feature loads."""
+    assert mtcm(["experiment", str(tiny), "--out", str(tmp_path / "p"), "--variants", "mtcm",
+                 "--seeds", "2", "--epochs", "1", "--quiet", "--skip", "mtcm:0"]) == 0
+    assert [p.name for p in (tmp_path / "p" / "runs").iterdir()] == ["mtcm-dc50-s1"]
+    assert [r["seed"] for r in csv.DictReader(open(tmp_path / "p" / "results.csv"))] == ["1"]
+    missing = str(tmp_path / "no-dataset")
+    assert mtcm(["experiment", missing, "--out", str(tmp_path / "q"), "--variants", "mtcm",
+                 "--skip", "lab:0"]) == 2
+    assert "--skip names runs that are not in the plan: lab:0" in capsys.readouterr().err
+    assert not (tmp_path / "q").exists()
+    for bad in ("lab", "lab:x", "lab:-1", "labb:0", "lab:0:1:2"):
+        with pytest.raises(SystemExit):
+            mtcm(["experiment", missing, "--out", str(tmp_path), "--skip", bad])
+        assert f"{bad!r} is not VARIANT:SEED or VARIANT:SEED:DELTA_C" in capsys.readouterr().err
+
+
 def test_mistyped_variants_and_delta_cs_are_refused_before_any_feature_loads(tmp_path, capsys):
     missing = str(tmp_path / "no-dataset")  # parsing must fail first, so no dataset is needed
     for option, bad, says in (("--variants", "ful,full", "'ful' is not one of mtcm, lab"),
