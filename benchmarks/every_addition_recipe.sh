@@ -14,6 +14,7 @@
 # JOBS=2 in the environment runs two runs at once, one thread each (1.37 x the runs an hour in
 # benchmarks/bench_experiment_jobs.py; two workers of about 9 GB each on these 23 GB).
 # OUT=NAME puts the protocol in DIR/NAME instead, beside the same data and adaptation.
+# EPOCHS=N trains N epochs instead of the recipe's 2 (the cosine schedule stretches to N).
 # SKIP=RUNS leaves those runs of the plan out (mtcm experiment --skip), so that on a rebuilt
 # machine the runs still missing share one pool: the five of Table III after session 29 are
 #   SKIP=mtcm:2,lab:2,mtcm:3,lab:3 JOBS=2 benchmarks/every_addition_recipe.sh DIR mtcm,lab,lab+tab 3 2
@@ -23,6 +24,7 @@ variants=${2:-mtcm,lab,lab+tab,full}
 seeds=${3:-5}
 first=${4:-0}
 jobs=${JOBS:-1}
+epochs=${EPOCHS:-2}
 out=${OUT:-protocol}
 table3=table3${OUT:+-$OUT}
 repo=$(cd "$(dirname "$0")/.." && pwd)
@@ -49,9 +51,9 @@ if [ ! -f lite8x4k.pth ]; then
   step "vision adaptation on ds3000 and ds1000 (~60-90 min)"
   "$bin/mtcm" adapt-vision ds3000 ds1000 --out lite8x4k.pth --from-block 8 --epochs 3
 fi
-step "protocol: $variants, seeds $first.. ($seeds), into $out/"
+step "protocol: $variants, seeds $first.. ($seeds), $epochs epochs, into $out/"
 "$bin/mtcm" experiment ds3000 ds1000x6 --out "$out" --variants "$variants" --seeds "$seeds" \
-  --first-seed "$first" --delta-c 50 --epochs 2 --embed-dim 256 --lr-schedule cosine --jobs "$jobs" \
+  --first-seed "$first" --delta-c 50 --epochs "$epochs" --embed-dim 256 --lr-schedule cosine --jobs "$jobs" \
   --landmark-relation 1 --landmark-attention 1 --negation-relation --kin-comparison 1 \
   --vision-weights lite8x4k.pth ${SKIP:+--skip "$SKIP"}
 if [[ ",$variants," != *,full,* ]]; then
