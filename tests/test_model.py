@@ -89,23 +89,23 @@ def test_attention_in_unit_range_and_masks_features(sets):
     b = batch_of(sets)
     tab = TAB(b["f_t"].shape[1], 64, True)
     o_t, a_t = tab(b["f_t"])
-    assert 0 <= float(a_t.detach().min()) and float(a_t.detach().max()) <= 1
+    assert 0 <= float(a_t.min()) and float(a_t.max()) <= 1
     assert torch.allclose(o_t, a_t * b["f_t"])
     with torch.no_grad():  # an attention that says "nothing here" removes the features
         tab.att.weight.zero_()
         tab.att.bias.fill_(-50)
     o_t, _ = tab(b["f_t"])
-    assert float(o_t.detach().abs().max()) < 1e-12
+    assert float(o_t.abs().max()) < 1e-12
     lab = LAB(384, 32, 2, 4, True)
     o_l, a_l = lab(b["tokens"], b["lengths"])
-    assert 0 <= float(a_l.detach().min()) and float(a_l.detach().max()) <= 1
+    assert 0 <= float(a_l.min()) and float(a_l.max()) <= 1
     ncab = NCAB(112, 16, True)
     with torch.no_grad():
         ncab.att.weight.zero_()
         ncab.att.bias.fill_(-50)
         ncab.c4.bias.zero_()
     o_c, a_c = ncab(b["f_c"])
-    assert float(a_c.detach().max()) < 1e-12 and float(o_c.detach().abs().max()) < 1e-9
+    assert float(a_c.max()) < 1e-12 and float(o_c.abs().max()) < 1e-9
     off = NCAB(112, 16, False)(b["f_c"])[1]
     assert torch.equal(off, torch.ones_like(off))  # the MTCM baseline: no attention at all
 
