@@ -17,7 +17,7 @@ import argparse
 import json
 import sys
 
-from scenegen.dataset import DatasetError
+from scenegen.dataset import SPLITS, DatasetError
 
 from .errors import WorkerDied
 
@@ -40,10 +40,11 @@ def _train(args) -> int:
 
 
 def _eval(args) -> int:
+    from .data import scored_split
     from .train import encoder_kw, evaluate, load_checkpoint, load_sets
     model, cfg, tcfg, _ = load_checkpoint(args.checkpoint)
     sets = load_sets([args.dataset], tcfg.delta_c, progress=not args.quiet, **encoder_kw(tcfg))
-    res = evaluate(model, sets[0].samples(args.split), sets)
+    res = evaluate(model, scored_split(sets[:1], args.split), sets)
     if args.json:
         print(json.dumps(res, indent=2))
         return 0
@@ -170,7 +171,30 @@ def _whole_not_negative(what: str):
 
 
 def _positive_float(what: str):
-    return _checked(what, float, "a number", lambda x: x > 0, "be positive")
+    return _checked(what, float, "a number", lambda x: 0 < x < float("inf"),
+                    "be positive and finite")
+
+
+def _seed(what: str):
+    """A seed numpy's global generator takes (seed_everything), checked before the features
+    load rather than failing after them."""
+    return _checked(what, int, "a whole number", lambda n: 0 <= n < 2**32,
+                    "lie in 0 .. 4294967295")
+
+
+def _probability(what: str):
+    """A dropout rate: 1 would zero every feature, and torch refuses more."""
+    return _checked(what, float, "a number", lambda x: 0 <= x < 1, "lie in [0, 1)")
+
+
+def _inside_unit(what: str):
+    """A share of the image strictly inside it: at 0 or 1 every box would fall on one side."""
+    return _checked(what, float, "a number", lambda x: 0 < x < 1, "lie strictly between 0 and 1")
+
+
+def _split_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--split", choices=[*SPLITS, "all"], default="test",
+                   help="the split to score (default test; all: every instruction)")
 
 
 def _listed(item, kind: str):
@@ -217,12 +241,13 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     """Options shared by train and experiment; defaults come from the config dataclasses."""
     from .config import LR_SCHEDULES, ModelConfig, TrainConfig
     mdef, tdef = ModelConfig(), TrainConfig()
-    p.add_argument("--dropout", type=float, default=mdef.dropout)
+    p.add_argument("--dropout", type=_probability("--dropout"), default=mdef.dropout)
     p.add_argument("--embed-dim", type=_at_least_one("a width"), default=None,
                    dest="embed_dim",
                    help="width of the joint space where the cosine is taken (default: the "
                    "preset's; see model/config.py)")
-    p.add_argument("--input-dropout", type=float, default=mdef.input_dropout, dest="input_dropout",
+    p.add_argument("--input-dropout", type=_probability("--input-dropout"),
+                   default=mdef.input_dropout, dest="input_dropout",
                    help="dropout on the branch outputs entering the perception MLPs")
     p.add_argument("--branch-loss", choices=["embedding", "triplet"], default=mdef.branch_loss,
                    dest="branch_loss", help="form of J_l, J_t, J_c (see model/loss.py)")
@@ -252,11 +277,12 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--language-source", type=float, default=mdef.language_source,
                    dest="language_source", help="weight of J_lsrc, the source from the "
                    "instruction alone (model/loss.py); 0 = the paper's five terms")
-    p.add_argument("--lr", type=float, default=tdef.lr, help="Adam's learning rate "
-                   "(see model/config.py on the paper's 2e-4)")
+    p.add_argument("--lr", type=_positive_float("--lr"), default=tdef.lr,
+                   help="Adam's learning rate (see model/config.py on the paper's 2e-4)")
     p.add_argument("--betas", type=_betas, default=tdef.betas,
                    help="Adam's beta1,beta2 (see model/config.py on the paper's 0.99,0.9)")
-    p.add_argument("--weight-decay", type=float, default=tdef.weight_decay, dest="weight_decay")
+    p.add_argument("--weight-decay", type=_not_negative("--weight-decay"),
+                   default=tdef.weight_decay, dest="weight_decay")
     p.add_argument("--lr-schedule", choices=LR_SCHEDULES, default=tdef.lr_schedule,
                    dest="lr_schedule", help="constant, or cosine annealing to 0 over the run "
                    "(see model/config.py)")
@@ -295,7 +321,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", choices=["cpu", "paper"], default="cpu")
     p.add_argument("--delta-c", type=_whole_not_negative("--delta-c"), default=50,
                    dest="delta_c", help="context margin in pixels (default 50)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed("--seed"), default=0)
     p.add_argument("--epochs", type=_at_least_one("--epochs"), default=30)
     p.add_argument("--batch-size", type=_at_least_one("--batch-size"), default=32,
                    dest="batch_size")
@@ -311,11 +337,12 @@ def parser() -> argparse.ArgumentParser:
                    help="train in double precision (for exact 1- vs N-process comparisons)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(fn=_train)
-    for name, fn in (("eval", _eval), ("predict", _predict)):
-        p = sub.add_parser(name, allow_abbrev=False)
+    for name, fn, what in (("eval", _eval, "top-1 target and source accuracy, per tag and origin"),
+                           ("predict", _predict, "write predictions/<run>.jsonl")):
+        p = sub.add_parser(name, allow_abbrev=False, help=what)
         p.add_argument("checkpoint")
         p.add_argument("dataset")
-        p.add_argument("--split", default="test", help="train, val, test or all")
+        _split_option(p)
         p.add_argument("--quiet", action="store_true")
         if name == "eval":
             p.add_argument("--json", action="store_true")
@@ -326,8 +353,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("checkpoint")
     p.add_argument("dataset")
     p.add_argument("--out", required=True)
-    p.add_argument("--split", default="test")
-    p.add_argument("--n", type=int, default=8, help="how many instructions")
+    _split_option(p)
+    p.add_argument("--n", type=_at_least_one("--n"), default=8, help="how many instructions")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(fn=_explain)
     p = sub.add_parser("experiment", allow_abbrev=False, help="seeds x variants x delta_c")
@@ -338,7 +365,7 @@ def parser() -> argparse.ArgumentParser:
                    default=VARIANTS, help="comma-separated (default: all four)")
     p.add_argument("--seeds", type=_at_least_one("--seeds"), default=5,
                    help="how many seeds a variant runs (default 5)")
-    p.add_argument("--first-seed", type=_whole_not_negative("--first-seed"), default=0,
+    p.add_argument("--first-seed", type=_seed("--first-seed"), default=0,
                    dest="first_seed", metavar="S",
                    help="seeds S .. S+seeds-1 (default 0): one protocol split over machines, "
                    "whose runs/ folders gathered into one --out and the whole command rerun "
@@ -352,7 +379,7 @@ def parser() -> argparse.ArgumentParser:
                    "`mtcm tables` joins their rows), so the missing ones share one pool of jobs")
     p.add_argument("--epochs", type=_at_least_one("--epochs"), default=30)
     p.add_argument("--preset", choices=["cpu", "paper"], default="cpu")
-    p.add_argument("--split", default="test")
+    _split_option(p)
     p.add_argument("--jobs", type=_at_least_one("--jobs"), default=1,
                    help="runs at once, each in its own process with an equal share of the "
                    "cores (default 1)")
@@ -379,7 +406,7 @@ def parser() -> argparse.ArgumentParser:
                    help="state dict to write (then: mtcm train --vision-weights FILE)")
     adef = AdaptConfig()
     p.add_argument("--epochs", type=_at_least_one("--epochs"), default=adef.epochs)
-    p.add_argument("--seed", type=int, default=adef.seed)
+    p.add_argument("--seed", type=_seed("--seed"), default=adef.seed)
     p.add_argument("--lr", type=_positive_float("--lr"), default=adef.lr)
     p.add_argument("--batch-size", type=_at_least_one("--batch-size"), default=adef.batch_size,
                    dest="batch_size")
@@ -397,8 +424,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("source", help="PFN-PIC's dataset/ folder (en.train.jsonl, image_file/)")
     p.add_argument("--out", required=True)
     p.add_argument("--lang", default="en", choices=["en", "ja"])
-    p.add_argument("--split-x", type=float, default=0.49, dest="split_x")
-    p.add_argument("--split-y", type=float, default=0.50, dest="split_y")
+    p.add_argument("--split-x", type=_inside_unit("--split-x"), default=0.49, dest="split_x",
+                   help="where the left and right bins meet, as a share of the image's width")
+    p.add_argument("--split-y", type=_inside_unit("--split-y"), default=0.50, dest="split_y",
+                   help="where the top and bottom bins meet, as a share of its height")
     p.set_defaults(fn=_import)
     return ap
 

@@ -96,9 +96,10 @@ class ModelConfig:
             raise ValueError("relation_head and landmark_relation are two relation heads: "
                              "choose one")
         if min(self.landmark_relation, self.landmark_attention, self.kin_comparison,
-               self.kin_position_weight) < 0:
-            raise ValueError("landmark_relation, landmark_attention, kin_comparison and "
-                             "kin_position_weight are loss weights: they must be >= 0")
+               self.kin_position_weight, self.language_source) < 0:
+            raise ValueError("landmark_relation, landmark_attention, kin_comparison, "
+                             "kin_position_weight and language_source are loss weights: they "
+                             "must be >= 0")
         if self.variant not in VARIANTS:
             raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {self.variant!r}")
 

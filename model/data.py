@@ -100,6 +100,19 @@ class FeatureSet:
                 for r, scene, t in records]
 
 
+def scored_split(sets: list[FeatureSet], split: str | None) -> list[Sample]:
+    """The samples of ``split`` (None: all) over ``sets``, for scoring, refusing none at all: a
+    split a dataset lacks would otherwise score nothing (top-1 nan after minutes of feature
+    loading) or write an empty predictions file over a good one of the same run name."""
+    found = [s for fs in sets for s in fs.samples(split)]
+    if not found:
+        where = ", ".join(str(fs.store.ds.root) for fs in sets)
+        what = f"its {split} split" if split else "it"
+        raise ValueError(f"{where}: no instructions in {what} to score (the splits are train, "
+                         "val and test; --split all scores every one)")
+    return found
+
+
 def negative_instructions(r: dict, same_scene: list[dict]) -> tuple[str, ...]:
     """Instructions of r's image (and split) for another target that r's target does not also
     fit: an ambiguous "the cup" whose ``matches`` hold r's target is no negative for it."""

@@ -23,6 +23,7 @@ from tqdm import tqdm
 from scenegen.dataset import write_json_atomic
 
 from .config import TrainConfig, preset
+from .data import scored_split
 from .errors import WorkerDied
 from .features import cache_key, file_digest
 from .memory import release_memory
@@ -100,7 +101,7 @@ def run_protocol(roots: list[str], out: str | Path, variants=PAPER_ORDER, seeds=
         sets = load_sets(roots, dc, progress, **enc)
         if jobs == 1 or not loaded:
             loaded[dc] = sets
-    test = [s for fs in loaded[specs[0].delta_c] for s in fs.samples(split)]
+    test = scored_split(loaded[specs[0].delta_c], split)  # before any run trains
     refs = baselines(test)
     if jobs > 1:
         # Workers load their own; this process's copy only gave the baselines, and beside two

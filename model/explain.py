@@ -19,7 +19,7 @@ from PIL import Image, ImageDraw, ImageFont
 
 from scenegen.dataset import Dataset
 
-from .data import collate
+from .data import collate, scored_split
 from .features import context_box
 from .train import encoder_kw, load_checkpoint, load_sets
 
@@ -38,7 +38,7 @@ def explain(checkpoint, root, out: str | Path, split: str | None = "test", n: in
             progress: bool = False) -> list[Path]:
     model, cfg, tcfg, _ = load_checkpoint(checkpoint)
     sets = load_sets([root], tcfg.delta_c, progress, **encoder_kw(tcfg))
-    samples = sets[0].samples(split)[:n]
+    samples = scored_split(sets, split)[:n]
     from .encoders import TextEncoder
     tok = TextEncoder(tcfg.text_encoder).tokenizer
     out = Path(out)

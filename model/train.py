@@ -16,7 +16,7 @@ from tqdm import tqdm
 from scenegen.dataset import Dataset
 
 from .config import ModelConfig, TrainConfig
-from .data import FeatureSet, Sample, collate, collate_negatives, landmarks, subset
+from .data import FeatureSet, Sample, collate, collate_negatives, landmarks, scored_split, subset
 from .features import BOX_SLOTS, FeatureStore
 from .network import build
 from .progress import ProgressFile
@@ -328,7 +328,7 @@ def predict(checkpoint, root, run: str, split: str | None = "test", progress: bo
     """Write predictions/<run>.jsonl for the dataset's instructions (one split or all)."""
     model, cfg, tcfg, _ = load_checkpoint(checkpoint)
     (fs,) = load_sets([root], tcfg.delta_c, progress, **encoder_kw(tcfg))
-    samples = fs.samples(split)
+    samples = scored_split([fs], split)  # before anything is written
     records = []
     from .features import source_slot
     for s, (scores, top, slot) in zip(samples, score_samples(model, samples, [fs])):

@@ -280,6 +280,18 @@ def test_cli_end_to_end(tiny, tmp_path, capsys):
     hits = sum(p["predicted_target_id"] == i["target_id"]
                for p, i in zip(preds, Dataset(ds).instructions()))
     assert hits / n == pytest.approx(res["top1"])  # the file agrees with the metric
+    # A split with no instructions is refused by name, and the predictions already written for
+    # the run name are kept rather than replaced by an empty file.
+    Dataset(ds).write_instructions([i for i in Dataset(ds).instructions() if i["split"] != "test"])
+    for command in (["eval"], ["predict", "--run", "lab-s0"], ["explain", "--out", tmp_path / "x"]):
+        assert mtcm([command[0], str(run / "best.pt"), str(ds), *map(str, command[1:]),
+                     "--split", "test", "--quiet"]) == 2
+        assert f"{ds}: no instructions in its test split to score" in capsys.readouterr().err
+    assert len(Dataset(ds).predictions("lab-s0")) == n and not (tmp_path / "x").exists()
+    assert mtcm(["experiment", str(ds), "--out", str(tmp_path / "e"), "--variants", "lab",
+                 "--seeds", "1", "--epochs", "1", "--quiet"]) == 2  # before any run trains
+    assert f"{ds}: no instructions in its test split to score" in capsys.readouterr().err
+    assert not list(tmp_path.glob("e/runs/*/*.pt"))
     assert mtcm(["train", str(tmp_path / "nope"), "--out", str(run)]) == 2
     assert "does not exist" in capsys.readouterr().err
 
