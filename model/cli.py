@@ -365,7 +365,7 @@ def parser() -> argparse.ArgumentParser:
                    default=VARIANTS, help="comma-separated (default: all four)")
     p.add_argument("--seeds", type=_at_least_one("--seeds"), default=5,
                    help="how many seeds a variant runs (default 5)")
-    p.add_argument("--first-seed", type=_seed("--first-seed"), default=0,
+    p.add_argument("--first-seed", type=_whole_not_negative("--first-seed"), default=0,
                    dest="first_seed", metavar="S",
                    help="seeds S .. S+seeds-1 (default 0): one protocol split over machines, "
                    "whose runs/ folders gathered into one --out and the whole command rerun "

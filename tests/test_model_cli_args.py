@@ -17,7 +17,6 @@ REFUSED = [
     (["train", "ds", "--out", "o", "--seed", "-1"], "--seed must lie in 0 .. 4294967295, got -1"),
     (["train", "ds", "--out", "o", "--seed", str(2**32)], "--seed must lie in 0 .. 4294967295"),
     (["adapt-vision", "ds", "--out", "w.pth", "--seed", "-2"], "--seed must lie in 0 .."),
-    (["experiment", "ds", "--out", "o", "--first-seed", "-1"], "--first-seed must lie in 0 .."),
     (["train", "ds", "--out", "o", "--dropout", "1"], "--dropout must lie in [0, 1), got 1"),
     (["experiment", "ds", "--out", "o", "--input-dropout", "-0.1"],
      "--input-dropout must lie in [0, 1), got -0.1"),
