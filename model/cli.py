@@ -44,7 +44,7 @@ def _eval(args) -> int:
     from .train import encoder_kw, evaluate, load_checkpoint, load_sets
     model, cfg, tcfg, _ = load_checkpoint(args.checkpoint)
     sets = load_sets([args.dataset], tcfg.delta_c, progress=not args.quiet, **encoder_kw(tcfg))
-    res = evaluate(model, scored_split(sets[:1], args.split), sets)
+    res = evaluate(model, scored_split(sets, args.split), sets)
     if args.json:
         print(json.dumps(res, indent=2))
         return 0
