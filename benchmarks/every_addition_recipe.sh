@@ -8,8 +8,10 @@
 #
 # VARIANTS defaults to mtcm,lab,lab+tab,full and SEEDS to 5: the whole Table III; the protocol
 # goes into DIR/protocol. Without full in VARIANTS, its five seeds are taken from the rows this
-# repository holds (benchmarks/results/every-addition-lite8x4k-...), which `mtcm tables` gathers
-# with the protocol's rows into DIR/table3 (checkpoints of those runs are not kept). About 2 hours before the first run here (2 cores), then 40 to 60
+# repository holds at the same number of epochs (benchmarks/results/every-addition-lite8x4k-
+# ds3000+ds1000x6-seeds0-4.csv at 2, ...-epochs3.csv at 3; FULL_ROWS=FILE names others), which
+# `mtcm tables` gathers with the protocol's rows into DIR/table3 (checkpoints of those runs are
+# not kept). About 2 hours before the first run here (2 cores), then 40 to 60
 # minutes a run on two threads. Nothing else should run beside it (README: memory and cores).
 # JOBS=2 in the environment runs two runs at once, one thread each (1.37 x the runs an hour in
 # benchmarks/bench_experiment_jobs.py; two workers of about 9 GB each on these 23 GB).
@@ -29,7 +31,12 @@ out=${OUT:-protocol}
 table3=table3${OUT:+-$OUT}
 repo=$(cd "$(dirname "$0")/.." && pwd)
 bin=$repo/.venv/bin
-full_rows=$repo/benchmarks/results/every-addition-lite8x4k-ds3000+ds1000x6-seeds0-4.csv
+# full's rows must share the protocol's epochs, or Table III would set 2 epochs against 3
+case $epochs in
+  2) full_rows=${FULL_ROWS:-$repo/benchmarks/results/every-addition-lite8x4k-ds3000+ds1000x6-seeds0-4.csv} ;;
+  3) full_rows=${FULL_ROWS:-$repo/benchmarks/results/every-addition-lite8x4k-epochs3.csv} ;;
+  *) full_rows=${FULL_ROWS:-} ;;
+esac
 mkdir -p "$dir" && cd "$dir"
 step() { echo "== $(date +%H:%M:%S) $*"; }
 if [ ! -f ds3000/.done ]; then
@@ -57,7 +64,14 @@ step "protocol: $variants, seeds $first.. ($seeds), $epochs epochs, into $out/"
   --landmark-relation 1 --landmark-attention 1 --negation-relation --kin-comparison 1 \
   --vision-weights lite8x4k.pth ${SKIP:+--skip "$SKIP"}
 if [[ ",$variants," != *,full,* ]]; then
-  step "Table III with full's rows from the repository: $table3/"
-  "$bin/mtcm" tables "$out" "$full_rows" --out "$table3"
+  if [ -n "$full_rows" ]; then
+    step "Table III with full's rows from $full_rows: $table3/"
+    "$bin/mtcm" tables "$out" "$full_rows" --out "$table3"
+  else
+    step "no rows of full at $epochs epochs in the repository (FULL_ROWS=FILE names some): no $table3/"
+    table3=
+  fi
+else
+  table3=
 fi
-step "done: $out/tables.md$([[ ",$variants," != *,full,* ]] && echo ", $table3/tables.md")"
+step "done: $out/tables.md${table3:+, $table3/tables.md}"
