@@ -33,10 +33,11 @@ repo=$(cd "$(dirname "$0")/.." && pwd)
 bin=$repo/.venv/bin
 # full's rows must share the protocol's epochs, or Table III would set 2 epochs against 3
 case $epochs in
-  2) full_rows=${FULL_ROWS:-$repo/benchmarks/results/every-addition-lite8x4k-ds3000+ds1000x6-seeds0-4.csv} ;;
-  3) full_rows=${FULL_ROWS:-$repo/benchmarks/results/every-addition-lite8x4k-epochs3.csv} ;;
-  *) full_rows=${FULL_ROWS:-} ;;
+  2) held=every-addition-lite8x4k-ds3000+ds1000x6-seeds0-4.csv ;;
+  3) held=every-addition-lite8x4k-epochs3.csv ;;
+  *) held= ;;
 esac
+full_rows=${FULL_ROWS:-${held:+$repo/benchmarks/results/$held}}
 mkdir -p "$dir" && cd "$dir"
 step() { echo "== $(date +%H:%M:%S) $*"; }
 if [ ! -f ds3000/.done ]; then
@@ -72,6 +73,6 @@ if [[ ",$variants," != *,full,* ]]; then
     table3=
   fi
 else
-  table3=
+  table3=  # the protocol's own tables.md holds full
 fi
 step "done: $out/tables.md${table3:+, $table3/tables.md}"
