@@ -20,6 +20,12 @@
 # SKIP=RUNS leaves those runs of the plan out (mtcm experiment --skip), so that on a rebuilt
 # machine the runs still missing share one pool: the five of Table III after session 29 are
 #   SKIP=mtcm:2,lab:2,mtcm:3,lab:3 JOBS=2 benchmarks/every_addition_recipe.sh DIR mtcm,lab,lab+tab 3 2
+# The adaptation follows the CPU's float kernels: torch's CPU capability AVX2 gave lite8x4k.pth
+# bcc1ed11ca5f84cf (the first encoder), AVX512 faa98a5ce591415a (the second; README, "Reproducing
+# the recipe"). A protocol tabled with full's held rows must share their encoder, so before it
+# starts the recipe checks lite8x4k.pth against theirs (2 epochs: the first; 3: the second) and
+# stops with exit status 3 where they differ. ENCODER=HASH16 names the encoder to expect
+# instead (with FULL_ROWS, or for any protocol), ENCODER=any goes on whatever the file is.
 set -euo pipefail
 dir=${1:?usage: every_addition_recipe.sh DIR [VARIANTS [SEEDS [FIRST_SEED]]]}
 variants=${2:-mtcm,lab,lab+tab,full}
@@ -31,13 +37,17 @@ out=${OUT:-protocol}
 table3=table3${OUT:+-$OUT}
 repo=$(cd "$(dirname "$0")/.." && pwd)
 bin=$repo/.venv/bin
-# full's rows must share the protocol's epochs, or Table III would set 2 epochs against 3
+[ -x "$bin/mtcm" ] || bin=$(dirname "$(command -v mtcm)")  # an environment of one's own
+# full's rows must share the protocol's epochs, or Table III would set 2 epochs against 3,
+# and its encoder (held_encoder: the one all five of those rows were trained on)
 case $epochs in
-  2) held=every-addition-lite8x4k-ds3000+ds1000x6-seeds0-4.csv ;;
-  3) held=every-addition-lite8x4k-epochs3.csv ;;
-  *) held= ;;
+  2) held=every-addition-lite8x4k-ds3000+ds1000x6-seeds0-4.csv held_encoder=bcc1ed11ca5f84cf ;;
+  3) held=every-addition-lite8x4k-epochs3.csv held_encoder=faa98a5ce591415a ;;
+  *) held= held_encoder= ;;
 esac
 full_rows=${FULL_ROWS:-${held:+$repo/benchmarks/results/$held}}
+expect=${ENCODER:-}
+if [[ ",$variants," != *,full,* && -z ${FULL_ROWS:-} ]]; then expect=${ENCODER:-$held_encoder}; fi
 mkdir -p "$dir" && cd "$dir"
 step() { echo "== $(date +%H:%M:%S) $*"; }
 if [ ! -f ds3000/.done ]; then
@@ -58,6 +68,17 @@ fi
 if [ ! -f lite8x4k.pth ]; then
   step "vision adaptation on ds3000 and ds1000 (~60-90 min)"
   "$bin/mtcm" adapt-vision ds3000 ds1000 --out lite8x4k.pth --from-block 8 --epochs 3
+fi
+got=$(sha256sum lite8x4k.pth | cut -c1-16)
+cap=$("$bin/python" -c 'import torch; print(torch.backends.cpu.get_cpu_capability())' 2>/dev/null || echo unknown)
+step "lite8x4k.pth is $got (torch's CPU capability here: $cap)"
+if [[ -n $expect && $expect != any && $got != "$expect" ]]; then
+  echo "every_addition_recipe.sh: lite8x4k.pth is $got, but the rows of full that this" \
+    "protocol is tabled with were trained on $expect, so the table would set two encoders" \
+    "side by side. The adaptation follows the CPU's float kernels (capability $cap here;" \
+    "AVX2 gave bcc1ed11ca5f84cf, AVX512 faa98a5ce591415a): run on a machine whose adaptation" \
+    "gives $expect, or set ENCODER=any to go on anyway." >&2
+  exit 3
 fi
 step "protocol: $variants, seeds $first.. ($seeds), $epochs epochs, into $out/"
 "$bin/mtcm" experiment ds3000 ds1000x6 --out "$out" --variants "$variants" --seeds "$seeds" \

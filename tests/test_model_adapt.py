@@ -129,4 +129,14 @@ def test_bad_input_is_named(tiny, tmp_path, mtcm_cli):
     r = mtcm_cli("train", str(tiny), "--out", str(tmp_path / "r"), "--vision-weights",
             str(tmp_path / "missing.pth"), "--quiet")
     assert r.code == 2 and "missing.pth" in r.err
+    for bad, why in ((b"half a file", "not a PyTorch state dict"), (None, "of tensors")):
+        corrupt = tmp_path / "corrupt.pth"  # truncated, or a pickle of something else
+        if bad:
+            corrupt.write_bytes(bad)
+        else:
+            torch.save({"epoch": 3}, corrupt)
+        r = mtcm_cli("train", str(tiny), "--out", str(tmp_path / "r"), "--vision-weights",
+                     str(corrupt), "--quiet")
+        assert r.code == 2 and str(corrupt) in r.err and why in r.err, r.err
+        assert not (tmp_path / "r" / "last.pt").exists()
     assert not (tmp_path / "w.pth").exists()
