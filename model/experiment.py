@@ -318,6 +318,7 @@ def write_tables(rows: list[dict], chance: dict, ceiling: dict, out: Path) -> No
             ticks = " | ".join("✓" if on else "" for on in branches[v])
             lines.append(f"| {ticks} | {_mean_sd(xs)} |")
     lines += _ablation_tests(by_variant)
+    lines += _paired_ablation_tests(main)
     (out / "tables.md").write_text("\n".join(lines) + "\n")
 
 
@@ -349,3 +350,39 @@ def _ablation_tests(by_variant: dict[str, list[float]]) -> list[str]:
         return []
     return ["", "# Table III, tested: each step against seed noise (Welch's t, two-sided)", "",
             "| step | Δ top-1 (points) | t | df | p |", "|---|---|---|---|---|", *rows]
+
+
+def _paired_ablation_tests(main: dict[str, list[dict]]) -> list[str]:
+    """Each step of Table III paired by seed, over the seeds both variants ran: a seed fixes the
+    batch order, the negatives and the test split on both sides, so the per-seed differences
+    carry less noise than Welch's t assumes (``compare`` argues the same for two protocols).
+    With them the step's 95 % interval and the smallest step these seeds would detect at 80 %
+    power (``study.stats.mdd_paired``): whether a step missing from the order was too small to
+    see or is not there."""
+    from scipy import stats as sps
+
+    from study.stats import mdd_paired
+    names = {"mtcm": "MTCM", "lab": "LAB", "lab+tab": "LAB + TAB", "full": "MTCM-AB"}
+    rows = []
+    for a, b in STEPS:
+        xa, xb = ({r["seed"]: 100 * r["top1"] for r in main.get(k, [])} for k in (a, b))
+        seeds = sorted(set(xa) & set(xb))
+        if len(seeds) < 2:
+            continue
+        d = [xa[s] - xb[s] for s in seeds]  # in points
+        sd = statistics.stdev(d)
+        step = f"| {names[a]} − {names[b]} | {len(seeds)} | {statistics.mean(d):+.2f} | {sd:.2f}"
+        if sd == 0:  # every seed moved alike: t is undefined
+            rows.append(f"{step} | – | – | – | – | – |")
+            continue
+        res = sps.ttest_rel([xa[s] for s in seeds], [xb[s] for s in seeds])
+        t, p, ci = float(res.statistic), float(res.pvalue), res.confidence_interval()
+        p_cell = f"{p:.3f}" if p >= 0.001 else "< 0.001"
+        rows.append(f"{step} | {ci.low:+.2f} to {ci.high:+.2f} | {t:.2f} | {len(seeds) - 1} | "
+                    f"{p_cell} | {mdd_paired(d):.2f} |")
+    if not rows:
+        return []
+    return ["", "# Table III, paired by seed: each step's per-seed differences (paired t, "
+            "two-sided)", "",
+            "| step | seeds | Δ top-1 (points) | sd of Δ | 95 % CI of Δ | t | df | p | "
+            "detectable at 80 % power |", "|---|---|---|---|---|---|---|---|---|", *rows]

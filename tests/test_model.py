@@ -388,6 +388,38 @@ def test_experiment_tests_each_ablation_step_against_seed_noise(tmp_path):
     assert "| MTCM-AB − MTCM | +0.00 | – | – | – |" in (tmp_path / "tables.md").read_text()
 
 
+
+def test_ablation_steps_are_also_tested_paired_by_seed(tmp_path):
+    from scipy.optimize import brentq
+    from scipy.stats import nct, t as t_dist
+    from model.experiment import write_tables
+    top1 = {"mtcm": {0: 0.60, 1: 0.62, 2: 0.61, 3: 0.50},
+            "lab": {0: 0.66, 1: 0.65, 2: 0.69, 4: 0.90},  # pairs with MTCM on seeds 0-2 only
+            "full": {0: 0.70, 1: 0.72, 2: 0.71}}
+    rows = [{"variant": v, "seed": i, "delta_c": 50, "n": 100, "top1": x, "source": 0.9}
+            for v, xs in top1.items() for i, x in xs.items()]
+    write_tables(rows, {"all": 0.1}, {}, tmp_path)
+    md = (tmp_path / "tables.md").read_text()
+    assert "# Table III, paired by seed" in md
+    # By hand, in points: d = 6, 3, 8 (seeds 3 and 4 ran one side only).
+    d = [6.0, 3.0, 8.0]
+    sd = statistics.stdev(d)
+    t = statistics.mean(d) / (sd / 3 ** 0.5)
+    p = 2 * t_dist.sf(abs(t), 2)
+    # The detectable step: the shift at which a two-sided paired t on 3 seeds has power 0.8,
+    # from the noncentral t directly rather than statsmodels' solver.
+    crit = t_dist.ppf(0.975, 2)
+    power = lambda es: nct.sf(crit, 2, es * 3 ** 0.5) + nct.cdf(-crit, 2, es * 3 ** 0.5)  # noqa: E731
+    mdd = brentq(lambda es: power(es) - 0.8, 0.5, 4.5) * sd  # nct is nan past about 4.9
+    half = t_dist.ppf(0.975, 2) * sd / 3 ** 0.5
+    ci = f"{statistics.mean(d) - half:+.2f} to {statistics.mean(d) + half:+.2f}"
+    assert f"| LAB − MTCM | 3 | +5.67 | {sd:.2f} | {ci} | {t:.2f} | 2 | {p:.3f} | {mdd:.2f} |" in md
+    assert "| MTCM-AB − LAB | " not in md  # not a step of Table III
+    # full − mtcm moved by exactly 10 on every seed: no spread, so no t.
+    assert "| MTCM-AB − MTCM | 3 | +10.00 | 0.00 | – | – | – | – | – |" in md
+    assert "LAB + TAB − LAB" not in md  # LAB + TAB never ran
+
+
 def test_experiment_plan():
     from model.experiment import plan
     assert plan(("lab", "lab+tab"), (0, 1), (50,)) == [("lab", 0, 50), ("lab+tab", 0, 50),

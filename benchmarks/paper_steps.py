@@ -1,0 +1,119 @@
+"""Table III's steps here beside the paper's own, each with its uncertainty: is a step that is
+missing from our order also missing from the paper's evidence, or do the two disagree?
+
+The paper reports each variant as mean ± sd of five runs on PFN-PIC and no per-run figures, so
+its steps can only be tested as Welch's t from those summaries (``study.stats.welch``, the
+paper's own test). Ours are paired by seed (``mtcm tables``' paired table). The last columns
+test whether our step equals the paper's: the difference of the two estimates over its
+Satterthwaite degrees of freedom (ours with n − 1, each of the paper's two means with 4).
+
+    python benchmarks/paper_steps.py RESULTS... [--delta-c 50]
+
+RESULTS are ``mtcm experiment`` folders or results CSVs, gathered as ``mtcm tables`` does.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+from pathlib import Path
+
+from scipy import stats
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from model.experiment import STEPS  # noqa: E402
+from model.gather import gather  # noqa: E402
+from study.stats import welch  # noqa: E402
+
+# The paper's Table III (PFN-PIC, δc = 50): top-1 mean and sd over five runs.
+PAPER = {"mtcm": (88.8, 0.43), "lab": (89.2, 0.43), "lab+tab": (89.6, 0.28),
+         "full": (90.1, 0.47)}
+PAPER_RUNS = 5
+NAMES = {"mtcm": "MTCM", "lab": "LAB", "lab+tab": "LAB + TAB", "full": "MTCM-AB"}
+
+
+def paper_step(a: str, b: str) -> dict:
+    (ma, sa), (mb, sb) = PAPER[a], PAPER[b]
+    w = welch(ma, sa, PAPER_RUNS, mb, sb, PAPER_RUNS).iloc[0]
+    parts = [(sa ** 2 / PAPER_RUNS, PAPER_RUNS - 1), (sb ** 2 / PAPER_RUNS, PAPER_RUNS - 1)]
+    return {"diff": ma - mb, "p": float(w["p"]), "parts": parts, **_interval(ma - mb, parts)}
+
+
+def our_step(rows: list[dict], a: str, b: str, delta_c: int) -> dict | None:
+    top1 = {v: {r["seed"]: 100 * r["top1"] for r in rows
+                if r["variant"] == v and r["delta_c"] == delta_c} for v in (a, b)}
+    seeds = sorted(set(top1[a]) & set(top1[b]))
+    if len(seeds) < 2:
+        return None
+    d = [top1[a][s] - top1[b][s] for s in seeds]  # in points
+    sd = statistics.stdev(d)
+    p = (float(stats.ttest_1samp(d, 0.0).pvalue) if sd > 0 else math.nan)
+    parts = [(sd ** 2 / len(d), len(d) - 1)]
+    return {"diff": statistics.mean(d), "p": p, "seeds": len(seeds), "parts": parts,
+            **_interval(statistics.mean(d), parts)}
+
+
+def _interval(diff: float, parts: list[tuple[float, int]]) -> dict:
+    """The 95 % interval of an estimate whose variance is the sum of ``parts`` (variance,
+    df), with Satterthwaite's df; also the standard error and the df."""
+    var = sum(v for v, _ in parts)
+    if var == 0:
+        return {"se": 0.0, "df": math.nan, "low": diff, "high": diff}
+    df = var ** 2 / sum(v ** 2 / k for v, k in parts)
+    half = stats.t.ppf(0.975, df) * math.sqrt(var)
+    return {"se": math.sqrt(var), "df": df, "low": diff - half, "high": diff + half}
+
+
+def against(ours: dict, paper: dict) -> dict:
+    """Ours − the paper's, its interval and the two-sided p that the two steps are equal."""
+    diff = ours["diff"] - paper["diff"]
+    ci = _interval(diff, ours["parts"] + paper["parts"])
+    p = 2 * stats.t.sf(abs(diff) / ci["se"], ci["df"]) if ci["se"] > 0 else math.nan
+    return {"diff": diff, "p": float(p), **ci}
+
+
+def table(rows: list[dict], delta_c: int) -> str:
+    out = ["| step | the paper's Δ (5 runs) | its 95 % CI | p | ours Δ (seeds) | its 95 % CI "
+           "| p | ours − the paper's | its 95 % CI | p (equal) |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    for a, b in STEPS:
+        theirs, ours = paper_step(a, b), our_step(rows, a, b, delta_c)
+        cells = [f"{NAMES[a]} − {NAMES[b]}", f"{theirs['diff']:+.2f}", _ci(theirs),
+                 _p(theirs["p"])]
+        if ours is None:
+            cells += ["–"] * 6
+        else:
+            vs = against(ours, theirs)
+            cells += [f"{ours['diff']:+.2f} ({ours['seeds']})", _ci(ours), _p(ours["p"]),
+                      f"{vs['diff']:+.2f}", _ci(vs), _p(vs["p"])]
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def _ci(x: dict) -> str:
+    return f"{x['low']:+.2f} to {x['high']:+.2f}"
+
+
+def _p(p: float) -> str:
+    return "–" if math.isnan(p) else (f"{p:.3f}" if p >= 0.001 else "< 0.001")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("results", nargs="+", help="mtcm experiment folders or results CSVs")
+    ap.add_argument("--delta-c", type=int, default=50, help="the runs' δc (the paper's is 50)")
+    args = ap.parse_args(argv)
+    try:
+        rows, _, _ = gather(args.results)
+    except (OSError, ValueError) as e:
+        ap.error(str(e))
+    print(f"Table III's steps in points, ours at delta_c {args.delta_c} (paired by seed) "
+          "against the paper's (Welch from its mean ± sd):\n")
+    print(table(rows, args.delta_c))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
