@@ -23,7 +23,7 @@ from scipy import stats
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from model.experiment import STEPS  # noqa: E402
+from model.experiment import STEP_NAMES, STEPS, p_cell, paired_step  # noqa: E402
 from model.gather import gather  # noqa: E402
 from study.stats import welch  # noqa: E402
 
@@ -31,7 +31,6 @@ from study.stats import welch  # noqa: E402
 PAPER = {"mtcm": (88.8, 0.43), "lab": (89.2, 0.43), "lab+tab": (89.6, 0.28),
          "full": (90.1, 0.47)}
 PAPER_RUNS = 5
-NAMES = {"mtcm": "MTCM", "lab": "LAB", "lab+tab": "LAB + TAB", "full": "MTCM-AB"}
 
 
 def paper_step(a: str, b: str) -> dict:
@@ -42,12 +41,10 @@ def paper_step(a: str, b: str) -> dict:
 
 
 def our_step(rows: list[dict], a: str, b: str, delta_c: int) -> dict | None:
-    top1 = {v: {r["seed"]: 100 * r["top1"] for r in rows
-                if r["variant"] == v and r["delta_c"] == delta_c} for v in (a, b)}
-    seeds = sorted(set(top1[a]) & set(top1[b]))
+    seeds, d = paired_step(*([r for r in rows if r["variant"] == v and r["delta_c"] == delta_c]
+                             for v in (a, b)))  # d in points
     if len(seeds) < 2:
         return None
-    d = [top1[a][s] - top1[b][s] for s in seeds]  # in points
     sd = statistics.stdev(d)
     p = (float(stats.ttest_1samp(d, 0.0).pvalue) if sd > 0 else math.nan)
     parts = [(sd ** 2 / len(d), len(d) - 1)]
@@ -80,24 +77,20 @@ def table(rows: list[dict], delta_c: int) -> str:
            "|---|---|---|---|---|---|---|---|---|---|"]
     for a, b in STEPS:
         theirs, ours = paper_step(a, b), our_step(rows, a, b, delta_c)
-        cells = [f"{NAMES[a]} − {NAMES[b]}", f"{theirs['diff']:+.2f}", _ci(theirs),
-                 _p(theirs["p"])]
+        cells = [f"{STEP_NAMES[a]} − {STEP_NAMES[b]}", f"{theirs['diff']:+.2f}", _ci(theirs),
+                 p_cell(theirs["p"])]
         if ours is None:
             cells += ["–"] * 6
         else:
             vs = against(ours, theirs)
-            cells += [f"{ours['diff']:+.2f} ({ours['seeds']})", _ci(ours), _p(ours["p"]),
-                      f"{vs['diff']:+.2f}", _ci(vs), _p(vs["p"])]
+            cells += [f"{ours['diff']:+.2f} ({ours['seeds']})", _ci(ours), p_cell(ours["p"]),
+                      f"{vs['diff']:+.2f}", _ci(vs), p_cell(vs["p"])]
         out.append("| " + " | ".join(cells) + " |")
     return "\n".join(out)
 
 
 def _ci(x: dict) -> str:
     return f"{x['low']:+.2f} to {x['high']:+.2f}"
-
-
-def _p(p: float) -> str:
-    return "–" if math.isnan(p) else (f"{p:.3f}" if p >= 0.001 else "< 0.001")
 
 
 def main(argv=None) -> int:

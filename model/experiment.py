@@ -324,6 +324,18 @@ def write_tables(rows: list[dict], chance: dict, ceiling: dict, out: Path) -> No
 
 # Each branch the paper's Table III adds, and the whole model against none of them.
 STEPS = (("lab", "mtcm"), ("lab+tab", "lab"), ("full", "lab+tab"), ("full", "mtcm"))
+STEP_NAMES = {"mtcm": "MTCM", "lab": "LAB", "lab+tab": "LAB + TAB", "full": "MTCM-AB"}
+
+
+def p_cell(p: float) -> str:
+    return "–" if math.isnan(p) else (f"{p:.3f}" if p >= 0.001 else "< 0.001")
+
+
+def paired_step(rows_a: list[dict], rows_b: list[dict]) -> tuple[list[int], list[float]]:
+    """The seeds both variants' rows ran and, per seed, top-1 of a − b in points."""
+    xa, xb = ({r["seed"]: 100 * r["top1"] for r in rs} for rs in (rows_a, rows_b))
+    seeds = sorted(set(xa) & set(xb))
+    return seeds, [xa[s] - xb[s] for s in seeds]
 
 
 def _ablation_tests(by_variant: dict[str, list[float]]) -> list[str]:
@@ -331,7 +343,7 @@ def _ablation_tests(by_variant: dict[str, list[float]]) -> list[str]:
     top-1 (the study's own test, ``study.stats.welch``; two-sided), the steps with at least two
     runs on both sides."""
     from study.stats import welch
-    names = {"mtcm": "MTCM", "lab": "LAB", "lab+tab": "LAB + TAB", "full": "MTCM-AB"}
+    names = STEP_NAMES
     rows = []
     for a, b in STEPS:
         x, y = ([100 * v for v in by_variant.get(k, [])] for k in (a, b))  # in points
@@ -343,9 +355,8 @@ def _ablation_tests(by_variant: dict[str, list[float]]) -> list[str]:
         if math.isnan(w["t"]):  # no spread on either side: t is undefined
             rows.append(f"| {names[a]} − {names[b]} | {diff:+.2f} | – | – | – |")
             continue
-        p = f"{w['p']:.3f}" if w["p"] >= 0.001 else "< 0.001"
         rows.append(f"| {names[a]} − {names[b]} | {diff:+.2f} | {w['t']:.2f} | "
-                    f"{w['df']:.1f} | {p} |")
+                    f"{w['df']:.1f} | {p_cell(w['p'])} |")
     if not rows:
         return []
     return ["", "# Table III, tested: each step against seed noise (Welch's t, two-sided)", "",
@@ -362,24 +373,21 @@ def _paired_ablation_tests(main: dict[str, list[dict]]) -> list[str]:
     from scipy import stats as sps
 
     from study.stats import mdd_paired
-    names = {"mtcm": "MTCM", "lab": "LAB", "lab+tab": "LAB + TAB", "full": "MTCM-AB"}
     rows = []
     for a, b in STEPS:
-        xa, xb = ({r["seed"]: 100 * r["top1"] for r in main.get(k, [])} for k in (a, b))
-        seeds = sorted(set(xa) & set(xb))
+        seeds, d = paired_step(main.get(a, []), main.get(b, []))  # d in points
         if len(seeds) < 2:
             continue
-        d = [xa[s] - xb[s] for s in seeds]  # in points
         sd = statistics.stdev(d)
-        step = f"| {names[a]} − {names[b]} | {len(seeds)} | {statistics.mean(d):+.2f} | {sd:.2f}"
+        step = (f"| {STEP_NAMES[a]} − {STEP_NAMES[b]} | {len(seeds)} | "
+                f"{statistics.mean(d):+.2f} | {sd:.2f}")
         if sd == 0:  # every seed moved alike: t is undefined
             rows.append(f"{step} | – | – | – | – | – |")
             continue
-        res = sps.ttest_rel([xa[s] for s in seeds], [xb[s] for s in seeds])
-        t, p, ci = float(res.statistic), float(res.pvalue), res.confidence_interval()
-        p_cell = f"{p:.3f}" if p >= 0.001 else "< 0.001"
+        res = sps.ttest_1samp(d, 0.0)  # the paired t: a one-sample t of the differences
+        t, ci = float(res.statistic), res.confidence_interval()
         rows.append(f"{step} | {ci.low:+.2f} to {ci.high:+.2f} | {t:.2f} | {len(seeds) - 1} | "
-                    f"{p_cell} | {mdd_paired(d):.2f} |")
+                    f"{p_cell(float(res.pvalue))} | {mdd_paired(d):.2f} |")
     if not rows:
         return []
     return ["", "# Table III, paired by seed: each step's per-seed differences (paired t, "

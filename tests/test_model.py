@@ -388,7 +388,6 @@ def test_experiment_tests_each_ablation_step_against_seed_noise(tmp_path):
     assert "| MTCM-AB − MTCM | +0.00 | – | – | – |" in (tmp_path / "tables.md").read_text()
 
 
-
 def test_ablation_steps_are_also_tested_paired_by_seed(tmp_path):
     from scipy.optimize import brentq
     from scipy.stats import nct, t as t_dist

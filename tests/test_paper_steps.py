@@ -26,9 +26,9 @@ TOP1 = {"mtcm": [0.861, 0.872, 0.869, 0.873, 0.850], "lab": [0.899, 0.900, 0.898
         "lab+tab": [0.901, 0.899, 0.896, 0.902, 0.898], "full": [0.903, 0.897, 0.900, 0.899, 0.901]}
 
 
-def rows(top1=TOP1):
+def rows():
     return [{"variant": v, "seed": s, "delta_c": 50, "n": 100, "top1": x}
-            for v, xs in top1.items() for s, x in enumerate(xs)]
+            for v, xs in TOP1.items() for s, x in enumerate(xs)]
 
 
 def test_the_papers_steps_are_welch_from_its_summaries(steps):
