@@ -343,7 +343,6 @@ def _ablation_tests(by_variant: dict[str, list[float]]) -> list[str]:
     top-1 (the study's own test, ``study.stats.welch``; two-sided), the steps with at least two
     runs on both sides."""
     from study.stats import welch
-    names = STEP_NAMES
     rows = []
     for a, b in STEPS:
         x, y = ([100 * v for v in by_variant.get(k, [])] for k in (a, b))  # in points
@@ -353,9 +352,9 @@ def _ablation_tests(by_variant: dict[str, list[float]]) -> list[str]:
         w = welch(statistics.mean(x), statistics.stdev(x), len(x),
                   statistics.mean(y), statistics.stdev(y), len(y)).iloc[0]
         if math.isnan(w["t"]):  # no spread on either side: t is undefined
-            rows.append(f"| {names[a]} − {names[b]} | {diff:+.2f} | – | – | – |")
+            rows.append(f"| {STEP_NAMES[a]} − {STEP_NAMES[b]} | {diff:+.2f} | – | – | – |")
             continue
-        rows.append(f"| {names[a]} − {names[b]} | {diff:+.2f} | {w['t']:.2f} | "
+        rows.append(f"| {STEP_NAMES[a]} − {STEP_NAMES[b]} | {diff:+.2f} | {w['t']:.2f} | "
                     f"{w['df']:.1f} | {p_cell(w['p'])} |")
     if not rows:
         return []
