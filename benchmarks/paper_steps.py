@@ -25,19 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from model.experiment import STEP_NAMES, STEPS, p_cell, paired_step  # noqa: E402
 from model.gather import gather  # noqa: E402
-from study.stats import welch  # noqa: E402
-
-# The paper's Table III (PFN-PIC, δc = 50): top-1 mean and sd over five runs.
-PAPER = {"mtcm": (88.8, 0.43), "lab": (89.2, 0.43), "lab+tab": (89.6, 0.28),
-         "full": (90.1, 0.47)}
-PAPER_RUNS = 5
-
-
-def paper_step(a: str, b: str) -> dict:
-    (ma, sa), (mb, sb) = PAPER[a], PAPER[b]
-    w = welch(ma, sa, PAPER_RUNS, mb, sb, PAPER_RUNS).iloc[0]
-    parts = [(sa ** 2 / PAPER_RUNS, PAPER_RUNS - 1), (sb ** 2 / PAPER_RUNS, PAPER_RUNS - 1)]
-    return {"diff": ma - mb, "p": float(w["p"]), "parts": parts, **_interval(ma - mb, parts)}
+from model.paper_table3 import interval, paper_step  # noqa: E402
 
 
 def our_step(rows: list[dict], a: str, b: str, delta_c: int) -> dict | None:
@@ -49,24 +37,13 @@ def our_step(rows: list[dict], a: str, b: str, delta_c: int) -> dict | None:
     p = (float(stats.ttest_1samp(d, 0.0).pvalue) if sd > 0 else math.nan)
     parts = [(sd ** 2 / len(d), len(d) - 1)]
     return {"diff": statistics.mean(d), "p": p, "seeds": len(seeds), "parts": parts,
-            **_interval(statistics.mean(d), parts)}
-
-
-def _interval(diff: float, parts: list[tuple[float, int]]) -> dict:
-    """The 95 % interval of an estimate whose variance is the sum of ``parts`` (variance,
-    df), with Satterthwaite's df; also the standard error and the df."""
-    var = sum(v for v, _ in parts)
-    if var == 0:
-        return {"se": 0.0, "df": math.nan, "low": diff, "high": diff}
-    df = var ** 2 / sum(v ** 2 / k for v, k in parts)
-    half = stats.t.ppf(0.975, df) * math.sqrt(var)
-    return {"se": math.sqrt(var), "df": df, "low": diff - half, "high": diff + half}
+            **interval(statistics.mean(d), parts)}
 
 
 def against(ours: dict, paper: dict) -> dict:
     """Ours − the paper's, its interval and the two-sided p that the two steps are equal."""
     diff = ours["diff"] - paper["diff"]
-    ci = _interval(diff, ours["parts"] + paper["parts"])
+    ci = interval(diff, ours["parts"] + paper["parts"])
     p = 2 * stats.t.sf(abs(diff) / ci["se"], ci["df"]) if ci["se"] > 0 else math.nan
     return {"diff": diff, "p": float(p), **ci}
 

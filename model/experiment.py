@@ -320,6 +320,8 @@ def write_tables(rows: list[dict], chance: dict, ceiling: dict, out: Path) -> No
     lines += _ablation_tests(by_variant)
     lines += _paired_ablation_tests(main)
     (out / "tables.md").write_text("\n".join(lines) + "\n")
+    from .ablation_plot import plot_ablation  # it imports this module's steps
+    plot_ablation(main, out / "ablation.png")
 
 
 # Each branch the paper's Table III adds, and the whole model against none of them.
@@ -362,31 +364,44 @@ def _ablation_tests(by_variant: dict[str, list[float]]) -> list[str]:
             "| step | Δ top-1 (points) | t | df | p |", "|---|---|---|---|---|", *rows]
 
 
-def _paired_ablation_tests(main: dict[str, list[dict]]) -> list[str]:
+def paired_steps(main: dict[str, list[dict]]) -> list[dict]:
     """Each step of Table III paired by seed, over the seeds both variants ran: a seed fixes the
     batch order, the negatives and the test split on both sides, so the per-seed differences
     carry less noise than Welch's t assumes (``compare`` argues the same for two protocols).
     With them the step's 95 % interval and the smallest step these seeds would detect at 80 %
     power (``study.stats.mdd_paired``): whether a step missing from the order was too small to
-    see or is not there."""
+    see or is not there.  Steps with fewer than two common seeds are left out; where every seed
+    moved alike (sd 0) t, its interval and the power are NaN."""
     from scipy import stats as sps
 
     from study.stats import mdd_paired
-    rows = []
+    steps = []
     for a, b in STEPS:
         seeds, d = paired_step(main.get(a, []), main.get(b, []))  # d in points
         if len(seeds) < 2:
             continue
-        sd = statistics.stdev(d)
-        step = (f"| {STEP_NAMES[a]} − {STEP_NAMES[b]} | {len(seeds)} | "
-                f"{statistics.mean(d):+.2f} | {sd:.2f}")
-        if sd == 0:  # every seed moved alike: t is undefined
-            rows.append(f"{step} | – | – | – | – | – |")
+        step = {"a": a, "b": b, "seeds": len(seeds), "diff": statistics.mean(d),
+                "sd": statistics.stdev(d), "low": math.nan, "high": math.nan, "t": math.nan,
+                "p": math.nan, "mdd": math.nan}
+        if step["sd"] > 0:
+            res = sps.ttest_1samp(d, 0.0)  # the paired t: a one-sample t of the differences
+            ci = res.confidence_interval()
+            step.update(low=float(ci.low), high=float(ci.high), t=float(res.statistic),
+                        p=float(res.pvalue), mdd=mdd_paired(d))
+        steps.append(step)
+    return steps
+
+
+def _paired_ablation_tests(main: dict[str, list[dict]]) -> list[str]:
+    rows = []
+    for st in paired_steps(main):
+        cells = (f"| {STEP_NAMES[st['a']]} − {STEP_NAMES[st['b']]} | {st['seeds']} | "
+                 f"{st['diff']:+.2f} | {st['sd']:.2f}")
+        if math.isnan(st["t"]):
+            rows.append(f"{cells} | – | – | – | – | – |")
             continue
-        res = sps.ttest_1samp(d, 0.0)  # the paired t: a one-sample t of the differences
-        t, ci = float(res.statistic), res.confidence_interval()
-        rows.append(f"{step} | {ci.low:+.2f} to {ci.high:+.2f} | {t:.2f} | {len(seeds) - 1} | "
-                    f"{p_cell(float(res.pvalue))} | {mdd_paired(d):.2f} |")
+        rows.append(f"{cells} | {st['low']:+.2f} to {st['high']:+.2f} | {st['t']:.2f} | "
+                    f"{st['seeds'] - 1} | {p_cell(st['p'])} | {st['mdd']:.2f} |")
     if not rows:
         return []
     return ["", "# Table III, paired by seed: each step's per-seed differences (paired t, "

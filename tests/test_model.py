@@ -353,6 +353,7 @@ def test_experiment_writes_paper_style_tables(tiny, tmp_path):
     md = (out / "tables.md").read_text()
     assert "random choice" in md and "Table II" in md and "| 0 |" in md and "±" in md
     assert "| MTCM-AB − MTCM | " in md  # Table III's steps tested (two seeds a variant)
+    assert (out / "ablation.png").read_bytes()[:4] == b"\x89PNG"  # and drawn
     assert "top-1 boxes" in md and all(0 <= float(r["top1_boxes"]) <= 1 for r in rows)
     n = [s for s in Dataset(tiny).instructions() if s["split"] == "test"]
     assert all(int(r["n"]) == len(n) for r in rows)

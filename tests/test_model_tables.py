@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import re
 
+import numpy as np
 import pytest
 
 from model.cli import main as mtcm
@@ -88,3 +89,28 @@ def test_missing_sources_and_arguments_are_named(tmp_path, capsys):
     with pytest.raises(SystemExit):
         mtcm(["tables", str(tmp_path), "--out", str(tmp_path), "--seeds", "2"])
     assert "unrecognized arguments: --seeds" in capsys.readouterr().err
+
+
+def _reds(png) -> int:
+    """Pixels in the paper's red (``ablation_plot.PAPER``): the paper's steps are drawn."""
+    from PIL import Image
+    px = np.asarray(Image.open(png).convert("RGB")).astype(int)
+    return int((np.abs(px - (214, 39, 40)).sum(axis=2) < 40).sum())
+
+
+def test_tables_draw_each_seed_and_each_step_beside_the_paper(tmp_path):
+    rows = [f"{v},{s},50,10,{x + 0.01 * s},0.9,0.6,0.8\n" for s in (0, 1, 2)
+            for v, x in (("mtcm", 0.5), ("lab", 0.6), ("lab+tab", 0.62), ("full", 0.65))]
+    assert mtcm(["tables", str(part(tmp_path, "a", rows)), "--out", str(tmp_path / "t")]) == 0
+    png = tmp_path / "t" / "ablation.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert _reds(png) > 50  # the paper's four steps, each a marker and an interval
+
+
+def test_a_lone_variant_draws_its_seeds_and_no_step(tmp_path):
+    from model.ablation_plot import plot_ablation
+    rows = ["full,0,50,10,0.7,0.9,0.6,0.8\n", "full,1,50,10,0.8,0.9,0.7,0.9\n"]
+    assert mtcm(["tables", str(part(tmp_path, "a", rows)), "--out", str(tmp_path / "t")]) == 0
+    assert _reds(tmp_path / "t" / "ablation.png") == 0  # no step, so none of the paper's
+    assert plot_ablation({}, tmp_path / "none.png") is None
+    assert not (tmp_path / "none.png").exists()

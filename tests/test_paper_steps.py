@@ -11,6 +11,8 @@ from pathlib import Path
 import pytest
 from scipy import stats
 
+from model.paper_table3 import PAPER_TABLE3
+
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "paper_steps.py"
 
 
@@ -54,8 +56,8 @@ def test_our_steps_are_paired_by_seed(steps):
 def test_equal_to_an_exact_paper_step_is_a_one_sample_t(steps, monkeypatch):
     # With no spread on the paper's side, "ours equals the paper's" is a one-sample t of our
     # per-seed steps against the paper's step.
-    monkeypatch.setitem(steps.PAPER, "lab", (89.2, 0.0))
-    monkeypatch.setitem(steps.PAPER, "lab+tab", (89.6, 0.0))
+    monkeypatch.setitem(PAPER_TABLE3, "lab", (89.2, 0.0))
+    monkeypatch.setitem(PAPER_TABLE3, "lab+tab", (89.6, 0.0))
     ours = steps.our_step(rows(), "lab+tab", "lab", 50)
     vs = steps.against(ours, steps.paper_step("lab+tab", "lab"))
     d = [100 * (x - y) for x, y in zip(TOP1["lab+tab"], TOP1["lab"])]
