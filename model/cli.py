@@ -87,7 +87,8 @@ def _experiment(args) -> int:
     rows = run_protocol(args.datasets, args.out, args.variants, seeds, args.delta_c,
                         args.epochs, args.preset, args.split, progress=not args.quiet,
                         model_kw=model_kw, train_kw=train_kw, jobs=args.jobs, skip=args.skip)
-    print(f"mtcm experiment: {len(rows)} runs; tables in {args.out}/tables.md and results.csv")
+    print(f"mtcm experiment: {len(rows)} runs; tables in {args.out}/tables.md, results.csv and "
+          "ablation.png")
     return 0
 
 
@@ -109,7 +110,8 @@ def _tables(args) -> int:
     rows = write_gathered(args.sources, args.out)
     n = len(args.sources)
     print(f"mtcm tables: {len(rows)} run{'s' * (len(rows) != 1)} from {n} "
-          f"source{'s' * (n != 1)}; tables in {args.out}/tables.md and results.csv")
+          f"source{'s' * (n != 1)}; tables in {args.out}/tables.md, results.csv and "
+          "ablation.png")
     return 0
 
 
@@ -397,7 +399,8 @@ def parser() -> argparse.ArgumentParser:
                        help="one protocol's tables from the results of several parts")
     p.add_argument("sources", nargs="+", metavar="SOURCE",
                    help="experiment folder (or a results CSV): its rows, and its baselines")
-    p.add_argument("--out", required=True, help="folder for tables.md and results.csv")
+    p.add_argument("--out", required=True,
+                   help="folder for tables.md, results.csv and ablation.png")
     p.set_defaults(fn=_tables)
     p = sub.add_parser("adapt-vision", allow_abbrev=False,
                        help="fine-tune EfficientNet-Lite0 on the datasets' object labels")
