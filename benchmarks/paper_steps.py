@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import statistics
 import sys
 from pathlib import Path
 
@@ -23,21 +22,21 @@ from scipy import stats
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from model.experiment import STEP_NAMES, STEPS, p_cell, paired_step  # noqa: E402
+from model.experiment import STEP_NAMES, STEPS, p_cell, paired_steps  # noqa: E402
 from model.gather import gather  # noqa: E402
 from model.paper_table3 import interval, paper_step  # noqa: E402
 
 
 def our_step(rows: list[dict], a: str, b: str, delta_c: int) -> dict | None:
-    seeds, d = paired_step(*([r for r in rows if r["variant"] == v and r["delta_c"] == delta_c]
-                             for v in (a, b)))  # d in points
-    if len(seeds) < 2:
+    """Step ``a`` − ``b`` of our rows at ``delta_c``, paired by seed as ``mtcm tables`` pairs
+    it (``paired_steps``), with its variance as one part for ``against``."""
+    main = {v: [r for r in rows if r["variant"] == v and r["delta_c"] == delta_c] for v in (a, b)}
+    st = next((s for s in paired_steps(main) if (s["a"], s["b"]) == (a, b)), None)
+    if st is None:
         return None
-    sd = statistics.stdev(d)
-    p = (float(stats.ttest_1samp(d, 0.0).pvalue) if sd > 0 else math.nan)
-    parts = [(sd ** 2 / len(d), len(d) - 1)]
-    return {"diff": statistics.mean(d), "p": p, "seeds": len(seeds), "parts": parts,
-            **interval(statistics.mean(d), parts)}
+    parts = [(st["sd"] ** 2 / st["seeds"], st["seeds"] - 1)]
+    return {"diff": st["diff"], "p": st["p"], "seeds": st["seeds"], "parts": parts,
+            **interval(st["diff"], parts)}
 
 
 def against(ours: dict, paper: dict) -> dict:

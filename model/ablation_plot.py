@@ -4,8 +4,9 @@ for a reader who would rather look.
 Left, each seed's top-1 across the four variants as one line, since a seed fixes the batch
 order, the negatives and the test split for every variant (the paired table's reason), with
 each variant's mean ± sd over its seeds. Right, each step paired by seed with its 95 % interval
-(``paired_steps``), beside the paper's step: a step whose interval holds zero is not above seed
-noise, and one whose interval misses the paper's mark disagrees with it."""
+(``paired_steps``), beside the paper's step and the interval its mean ± sd allow
+(``paper_table3``): a step whose interval holds zero is not above seed noise, and the two
+intervals side by side show how far ours and the paper's can be told apart."""
 from __future__ import annotations
 
 import math
