@@ -27,11 +27,16 @@ from model.gather import gather  # noqa: E402
 from model.paper_table3 import interval, paper_step  # noqa: E402
 
 
+# Table III's steps, and with them TAB and nCAB together (MTCM-AB − LAB): the paper's whole
+# gain over LAB (+0.9), which tests the two later branches at once.
+PAPER_STEPS = (*STEPS[:3], ("full", "lab"), STEPS[3])
+
+
 def our_step(rows: list[dict], a: str, b: str, delta_c: int) -> dict | None:
     """Step ``a`` − ``b`` of our rows at ``delta_c``, paired by seed as ``mtcm tables`` pairs
     it (``paired_steps``), with its variance as one part for ``against``."""
     main = {v: [r for r in rows if r["variant"] == v and r["delta_c"] == delta_c] for v in (a, b)}
-    st = next((s for s in paired_steps(main) if (s["a"], s["b"]) == (a, b)), None)
+    st = next(iter(paired_steps(main, steps=((a, b),))), None)
     if st is None:
         return None
     parts = [(st["sd"] ** 2 / st["seeds"], st["seeds"] - 1)]
@@ -51,7 +56,7 @@ def table(rows: list[dict], delta_c: int) -> str:
     out = ["| step | the paper's Δ (5 runs) | its 95 % CI | p | ours Δ (seeds) | its 95 % CI "
            "| p | ours − the paper's | its 95 % CI | p (equal) |",
            "|---|---|---|---|---|---|---|---|---|---|"]
-    for a, b in STEPS:
+    for a, b in PAPER_STEPS:
         theirs, ours = paper_step(a, b), our_step(rows, a, b, delta_c)
         cells = [f"{STEP_NAMES[a]} − {STEP_NAMES[b]}", f"{theirs['diff']:+.2f}", _ci(theirs),
                  p_cell(theirs["p"])]

@@ -364,19 +364,20 @@ def _ablation_tests(by_variant: dict[str, list[float]]) -> list[str]:
             "| step | Δ top-1 (points) | t | df | p |", "|---|---|---|---|---|", *rows]
 
 
-def paired_steps(main: dict[str, list[dict]]) -> list[dict]:
+def paired_steps(main: dict[str, list[dict]], steps=STEPS) -> list[dict]:
     """Each step of Table III paired by seed, over the seeds both variants ran: a seed fixes the
     batch order, the negatives and the test split on both sides, so the per-seed differences
     carry less noise than Welch's t assumes (``compare`` argues the same for two protocols).
     With them the step's 95 % interval and the smallest step these seeds would detect at 80 %
     power (``study.stats.mdd_paired``): whether a step missing from the order was too small to
     see or is not there.  Steps with fewer than two common seeds are left out; where every seed
-    moved alike (sd 0) t, its interval and the power are NaN."""
+    moved alike (sd 0) t, its interval and the power are NaN.  ``steps``: the (a, b) pairs,
+    Table III's by default."""
     from scipy import stats as sps
 
     from study.stats import mdd_paired
-    steps = []
-    for a, b in STEPS:
+    out = []
+    for a, b in steps:
         seeds, d = paired_step(main.get(a, []), main.get(b, []))  # d in points
         if len(seeds) < 2:
             continue
@@ -388,8 +389,8 @@ def paired_steps(main: dict[str, list[dict]]) -> list[dict]:
             ci = res.confidence_interval()
             step.update(low=float(ci.low), high=float(ci.high), t=float(res.statistic),
                         p=float(res.pvalue), mdd=mdd_paired(d))
-        steps.append(step)
-    return steps
+        out.append(step)
+    return out
 
 
 def _paired_ablation_tests(main: dict[str, list[dict]]) -> list[str]:

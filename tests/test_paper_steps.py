@@ -80,3 +80,16 @@ def test_cli_prints_every_step_and_names_a_bad_source(steps, tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         steps.main([str(tmp_path / "missing.csv")])
     assert e.value.code == 2 and "missing.csv: no such file" in capsys.readouterr().err
+
+
+def test_tab_and_ncab_together_are_paired_like_the_single_steps(steps, capsys):
+    # MTCM-AB − LAB is no step of Table III, but the paper's gain over LAB: it is paired by
+    # seed like the others and set against the paper's 90.1 − 89.2.
+    ours = steps.our_step(rows(), "full", "lab", 50)
+    ref = stats.ttest_rel([100 * x for x in TOP1["full"]], [100 * x for x in TOP1["lab"]])
+    assert ours["seeds"] == 5 and ours["p"] == pytest.approx(ref.pvalue)
+    theirs = steps.paper_step("full", "lab")
+    assert theirs["diff"] == pytest.approx(PAPER_TABLE3["full"][0] - PAPER_TABLE3["lab"][0])
+    out = steps.table(rows(), 50)
+    line = next(x for x in out.splitlines() if x.startswith("| MTCM-AB − LAB |"))
+    assert f"| {theirs['diff']:+.2f} |" in line and f"{ours['diff']:+.2f} (5)" in line
