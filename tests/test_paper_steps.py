@@ -82,7 +82,7 @@ def test_cli_prints_every_step_and_names_a_bad_source(steps, tmp_path, capsys):
     assert e.value.code == 2 and "missing.csv: no such file" in capsys.readouterr().err
 
 
-def test_tab_and_ncab_together_are_paired_like_the_single_steps(steps, capsys):
+def test_tab_and_ncab_together_are_paired_like_the_single_steps(steps):
     # MTCM-AB − LAB is no step of Table III, but the paper's gain over LAB: it is paired by
     # seed like the others and set against the paper's 90.1 − 89.2.
     ours = steps.our_step(rows(), "full", "lab", 50)
