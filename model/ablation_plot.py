@@ -51,6 +51,9 @@ def _seeds_panel(ax, main: dict[str, list[dict]]) -> None:
                     zorder=2, label="mean ± sd" if v == shown[0] else None)
         ax.annotate(f"n={len(xs)}", (x[v], statistics.mean(xs) - sd), textcoords="offset points",
                     xytext=(0, -12), ha="center", fontsize=8, color=OURS)
+    # The n= labels hang about 20 points under the lowest error bar, beyond matplotlib's 5 %
+    # margin on a panel this short; 15 % of the data range keeps them inside the axes.
+    ax.margins(y=0.15)
     ax.set_xticks(range(len(shown)), [STEP_NAMES[v] for v in shown])
     ax.set_ylabel("test top-1 (%)")
     ax.set_title("each seed across the variants (grey)")

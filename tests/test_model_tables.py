@@ -114,3 +114,27 @@ def test_a_lone_variant_draws_its_seeds_and_no_step(tmp_path):
     assert _reds(tmp_path / "t" / "ablation.png") == 0  # no step, so none of the paper's
     assert plot_ablation({}, tmp_path / "none.png") is None
     assert not (tmp_path / "none.png").exists()
+
+
+def test_each_variants_run_count_lies_inside_the_seeds_panel():
+    """The ``n=`` under the lowest error bar sat below the axes, cut off, until the panel left
+    room for it (three epochs' MTCM, two seeds well below the rest)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.text import Annotation
+    from model.ablation_plot import _seeds_panel
+    top1 = {"mtcm": (0.8878, 0.8952), "lab": (0.9061, 0.9022, 0.9038),
+            "lab+tab": (0.9034, 0.9019, 0.9050), "full": (0.9030, 0.9017, 0.9034)}
+    main = {v: [{"seed": s, "top1": x} for s, x in enumerate(xs)] for v, xs in top1.items()}
+    fig, ax = plt.subplots(figsize=(10 / 2.15, 3.8))
+    _seeds_panel(ax, main)
+    fig.tight_layout()
+    fig.canvas.draw()
+    box = ax.get_window_extent()
+    labels = [c for c in ax.get_children() if isinstance(c, Annotation)]
+    assert [a.get_text() for a in labels] == ["n=2", "n=3", "n=3", "n=3"]
+    for a in labels:
+        ext = a.get_window_extent()
+        assert box.y0 <= ext.y0 and ext.y1 <= box.y1, (a.get_text(), ext, box)
+    plt.close(fig)
