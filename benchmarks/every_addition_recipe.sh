@@ -26,6 +26,8 @@
 # starts the recipe checks lite8x4k.pth against theirs (2 epochs: the first; 3: the second) and
 # stops with exit status 3 where they differ. ENCODER=HASH16 names the encoder to expect
 # instead (with FULL_ROWS, or for any protocol), ENCODER=any goes on whatever the file is.
+# VISION=FILE takes FILE as lite8x4k.pth instead of adapting (an hour here), for example an
+# encoder kept from an earlier run. The encoder check applies to it as to an adapted one.
 set -euo pipefail
 dir=${1:?usage: every_addition_recipe.sh DIR [VARIANTS [SEEDS [FIRST_SEED]]]}
 variants=${2:-mtcm,lab,lab+tab,full}
@@ -48,6 +50,12 @@ esac
 full_rows=${FULL_ROWS:-${held:+$repo/benchmarks/results/$held}}
 expect=${ENCODER:-}
 if [[ ",$variants," != *,full,* && -z ${FULL_ROWS:-} ]]; then expect=${ENCODER:-$held_encoder}; fi
+vision=
+if [ -n "${VISION:-}" ]; then  # resolved before the cd, and refused before any hour is spent
+  vision=$(realpath -e -- "$VISION" 2>/dev/null) && [ -f "$vision" ] || {
+    echo "every_addition_recipe.sh: VISION=$VISION: no such file (it names the encoder to take" \
+      "as lite8x4k.pth instead of adapting one)" >&2; exit 2; }
+fi
 mkdir -p "$dir" && cd "$dir"
 step() { echo "== $(date +%H:%M:%S) $*"; }
 if [ ! -f ds3000/.done ]; then
@@ -64,6 +72,10 @@ if [ ! -f ds1000x6/.done ]; then
   step "ds1000x6: ds1000's scenes, six instructions a target"
   rm -rf ds1000x6 && cp -r ds1000 ds1000x6 && rm ds1000x6/.done \
     && "$bin/scenegen" instruct ds1000x6 --per-target 6 && touch ds1000x6/.done
+fi
+if [[ ! -f lite8x4k.pth && -n $vision ]]; then
+  step "lite8x4k.pth from $vision (VISION), no adaptation"
+  cp -- "$vision" lite8x4k.pth.tmp && mv lite8x4k.pth.tmp lite8x4k.pth
 fi
 if [ ! -f lite8x4k.pth ]; then
   step "vision adaptation on ds3000 and ds1000 (~60-90 min)"

@@ -15,7 +15,7 @@ RECIPE = Path(__file__).resolve().parents[1] / "benchmarks" / "every_addition_re
 def prepared(tmp_path: Path) -> tuple[Path, str]:
     """A recipe folder past its data and adaptation steps, whose encoder file is no real one."""
     for name in ("ds3000", "ds1000", "ds1000x6"):
-        (tmp_path / name).mkdir()
+        (tmp_path / name).mkdir(parents=True)
         (tmp_path / name / ".done").touch()
     weights = tmp_path / "lite8x4k.pth"
     weights.write_bytes(b"an encoder made on some other CPU")
@@ -47,3 +47,21 @@ def test_the_named_encoder_or_any_lets_the_protocol_start(tmp_path):
         assert "protocol: mtcm" in done.stdout, done.stdout + done.stderr
         assert done.returncode not in (0, 3)
         assert "lite8x4k.pth" in done.stderr and "not a PyTorch state dict" in done.stderr
+
+
+def test_vision_takes_the_named_file_in_place_of_the_adaptation_and_the_check_still_applies(
+        tmp_path):
+    folder, got = prepared(tmp_path / "exp")
+    shipped = tmp_path / "shipped.pth"
+    (folder / "lite8x4k.pth").rename(shipped)
+    done = recipe(folder, "mtcm,lab", "1", "0", EPOCHS="3", VISION=str(shipped))
+    assert "(VISION), no adaptation" in done.stdout and "vision adaptation" not in done.stdout
+    assert (folder / "lite8x4k.pth").read_bytes() == shipped.read_bytes()
+    assert done.returncode == 3 and f"lite8x4k.pth is {got}" in done.stderr  # the same guard
+
+
+def test_vision_naming_no_file_stops_before_anything_is_made(tmp_path):
+    done = recipe(tmp_path / "exp", VISION=str(tmp_path / "no-such.pth"))
+    assert done.returncode == 2
+    assert f"VISION={tmp_path / 'no-such.pth'}: no such file" in done.stderr
+    assert not (tmp_path / "exp").exists()  # no dataset was begun
