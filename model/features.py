@@ -16,7 +16,7 @@ import torch
 from PIL import Image
 from tqdm import tqdm
 
-from scenegen.dataset import INSTRUCTIONS, SCENES, Dataset
+from scenegen.dataset import INSTRUCTIONS, SCENES, Dataset, DatasetError
 
 TARGET_VERSION = "letterbox160+colour64"  # how target crops become f_t (encoders.VisionEncoder)
 BOX_SLOTS = {"tl": 0, "tr": 1, "bl": 2, "br": 3}
@@ -153,7 +153,22 @@ class FeatureStore:
                 "context": cache_key("context", self._context_id(vision_id), scenes,
                                      self.delta_c)}
 
+    def _check_files(self) -> None:
+        """Before any encoder loads: a folder without scenes or instructions is named with the
+        command that writes them (`scenegen --scenes N` writes no instructions by default)."""
+        root = self.ds.root
+        if not (root / SCENES).is_file():
+            raise DatasetError(root / SCENES, "file is missing: this folder is no dataset "
+                               "(`scenegen --scenes N --out DIR` writes one)")
+        path = root / INSTRUCTIONS
+        if not path.is_file() or path.stat().st_size == 0:
+            raise DatasetError(path, f"{'file is missing' if not path.is_file() else 'no records'}"
+                               ": no instructions to train or score on; write templated ones "
+                               f"with `scenegen instruct {root}` or export annotators' with "
+                               f"`annotate export {root}`")
+
     def load(self) -> dict:
+        self._check_files()
         keys = self.keys()
         out = {}
         for kind, key in keys.items():

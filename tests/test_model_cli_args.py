@@ -1,7 +1,10 @@
 """``mtcm``'s arguments are checked as they are parsed: a mistyped split, seed, rate or share
 fails at once with a message naming the option, not after minutes of feature loading (or, for
-a split, by scoring nothing)."""
+a split, by scoring nothing); a folder with no scenes or no instructions is named, with the
+command that fills it, before any encoder loads."""
 from __future__ import annotations
+
+import shutil
 
 import pytest
 
@@ -61,3 +64,22 @@ def test_help_names_every_command(mtcm_cli):
     for command, says in (("eval", "top-1 target and source accuracy"),
                           ("predict", "write predictions/<run>.jsonl")):
         assert any(line.split()[:1] == [command] and says in line for line in r.out.splitlines()), r.out
+
+
+def test_a_folder_without_scenes_or_instructions_is_named_with_the_command_that_fills_it(
+        tiny, tmp_path, mtcm_cli):
+    """`scenegen --scenes N` writes no instructions by default; training on such a folder
+    once died deep in the tokenizer (IndexError) instead of saying what is missing."""
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    r = mtcm_cli("train", str(bare), "--out", str(tmp_path / "r1"), "--quiet")
+    assert r.code == 2 and f"{bare / 'scenes.jsonl'}: file is missing" in r.err, r.err
+    scenes_only = tmp_path / "scenes-only"
+    shutil.copytree(tiny, scenes_only, ignore=shutil.ignore_patterns("instructions.jsonl",
+                                                                      ".cache"))
+    r = mtcm_cli("train", str(scenes_only), "--out", str(tmp_path / "r2"), "--quiet")
+    assert r.code == 2 and "instructions.jsonl: file is missing" in r.err, r.err
+    assert f"scenegen instruct {scenes_only}" in r.err
+    (scenes_only / "instructions.jsonl").write_text("")
+    r = mtcm_cli("experiment", str(scenes_only), "--out", str(tmp_path / "r3"), "--seeds", "1")
+    assert r.code == 2 and "instructions.jsonl: no records" in r.err, r.err
