@@ -43,10 +43,10 @@ def test_the_named_encoder_or_any_lets_the_protocol_start(tmp_path):
     folder, got = prepared(tmp_path)
     for encoder in (got, "any"):
         done = recipe(folder, "mtcm", "1", "0", EPOCHS="3", ENCODER=encoder)
-        # past the guard the protocol starts, and stops at the file that is no encoder, naming it
+        # past the guard the protocol starts, and stops at the first thing the folder lacks
         assert "protocol: mtcm" in done.stdout, done.stdout + done.stderr
         assert done.returncode not in (0, 3)
-        assert "lite8x4k.pth" in done.stderr and "not a PyTorch state dict" in done.stderr
+        assert "ds3000/scenes.jsonl: file is missing" in done.stderr, done.stderr
 
 
 def test_vision_takes_the_named_file_in_place_of_the_adaptation_and_the_check_still_applies(
@@ -74,5 +74,6 @@ def test_the_shipped_encoder_is_the_one_the_two_epoch_rows_need(tmp_path):
     two = recipe(folder, "lab", "1", "0", VISION=str(shipped))  # full's two-epoch rows' encoder
     assert "lite8x4k.pth is bcc1ed11ca5f84cf" in two.stdout and "protocol: lab" in two.stdout
     assert two.returncode not in (0, 3)  # past the guard, stopped by the empty datasets
+    assert "ds3000/scenes.jsonl: file is missing" in two.stderr, two.stderr
     three = recipe(folder, "lab", "1", "0", EPOCHS="3")  # the copy stays; the second is needed
     assert three.returncode == 3 and "trained on faa98a5ce591415a" in three.stderr
