@@ -26,9 +26,8 @@
 # starts the recipe checks lite8x4k.pth against theirs (2 epochs: the first; 3: the second) and
 # stops with exit status 3 where they differ. ENCODER=HASH16 names the encoder to expect
 # instead (with FULL_ROWS, or for any protocol), ENCODER=any goes on whatever the file is.
-# VISION=FILE takes FILE as lite8x4k.pth instead of adapting (an hour here): the repository
-# ships the first encoder, as this step made it on AVX2, as
-# benchmarks/encoders/lite8x4k-bcc1ed11ca5f84cf.pth. The encoder check applies to it too.
+# VISION=FILE takes FILE as lite8x4k.pth instead of adapting (an hour here), for example an
+# encoder kept from an earlier rebuild. The encoder check applies to it as to an adapted one.
 set -euo pipefail
 dir=${1:?usage: every_addition_recipe.sh DIR [VARIANTS [SEEDS [FIRST_SEED]]]}
 variants=${2:-mtcm,lab,lab+tab,full}

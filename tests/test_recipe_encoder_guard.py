@@ -65,15 +65,3 @@ def test_vision_naming_no_file_stops_before_anything_is_made(tmp_path):
     assert done.returncode == 2
     assert f"VISION={tmp_path / 'no-such.pth'}: no such file" in done.stderr
     assert not (tmp_path / "exp").exists()  # no dataset was begun
-
-
-def test_the_shipped_encoder_is_the_one_the_two_epoch_rows_need(tmp_path):
-    shipped = RECIPE.parent / "encoders" / "lite8x4k-bcc1ed11ca5f84cf.pth"
-    folder, _ = prepared(tmp_path / "exp")
-    (folder / "lite8x4k.pth").unlink()
-    two = recipe(folder, "lab", "1", "0", VISION=str(shipped))  # full's two-epoch rows' encoder
-    assert "lite8x4k.pth is bcc1ed11ca5f84cf" in two.stdout and "protocol: lab" in two.stdout
-    assert two.returncode not in (0, 3)  # past the guard, stopped by the empty datasets
-    assert "ds3000/scenes.jsonl: file is missing" in two.stderr, two.stderr
-    three = recipe(folder, "lab", "1", "0", EPOCHS="3")  # the copy stays; the second is needed
-    assert three.returncode == 3 and "trained on faa98a5ce591415a" in three.stderr
