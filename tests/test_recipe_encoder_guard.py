@@ -52,11 +52,11 @@ def test_the_named_encoder_or_any_lets_the_protocol_start(tmp_path):
 def test_vision_takes_the_named_file_in_place_of_the_adaptation_and_the_check_still_applies(
         tmp_path):
     folder, got = prepared(tmp_path / "exp")
-    shipped = tmp_path / "shipped.pth"
-    (folder / "lite8x4k.pth").rename(shipped)
-    done = recipe(folder, "mtcm,lab", "1", "0", EPOCHS="3", VISION=str(shipped))
+    kept = tmp_path / "kept.pth"
+    (folder / "lite8x4k.pth").rename(kept)
+    done = recipe(folder, "mtcm,lab", "1", "0", EPOCHS="3", VISION=str(kept))
     assert "(VISION), no adaptation" in done.stdout and "vision adaptation" not in done.stdout
-    assert (folder / "lite8x4k.pth").read_bytes() == shipped.read_bytes()
+    assert (folder / "lite8x4k.pth").read_bytes() == kept.read_bytes()
     assert done.returncode == 3 and f"lite8x4k.pth is {got}" in done.stderr  # the same guard
 
 
