@@ -162,10 +162,10 @@ class FeatureStore:
                                "(`scenegen --scenes N --out DIR` writes one)")
         path = root / INSTRUCTIONS
         if not path.is_file() or path.stat().st_size == 0:
-            raise DatasetError(path, f"{'file is missing' if not path.is_file() else 'no records'}"
-                               ": no instructions to train or score on; write templated ones "
-                               f"with `scenegen instruct {root}` or export annotators' with "
-                               f"`annotate export {root}`")
+            what = "no records" if path.is_file() else "file is missing"
+            raise DatasetError(path, f"{what}: no instructions to train or score on; write "
+                               f"templated ones with `scenegen instruct {root}` or export "
+                               f"annotators' with `annotate export {root}`")
 
     def load(self) -> dict:
         self._check_files()
