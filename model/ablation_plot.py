@@ -47,8 +47,7 @@ def _seeds_panel(ax, main: dict[str, list[dict]]) -> None:
     for v in shown:
         xs = [100 * r["top1"] for r in main[v]]
         sd = statistics.stdev(xs) if len(xs) > 1 else 0.0
-        ax.errorbar(x[v], statistics.mean(xs), yerr=sd, fmt="o", color=OURS, capsize=4,
-                    zorder=2, label="mean ± sd" if v == shown[0] else None)
+        ax.errorbar(x[v], statistics.mean(xs), yerr=sd, fmt="o", color=OURS, capsize=4, zorder=2)
         ax.annotate(f"n={len(xs)}", (x[v], statistics.mean(xs) - sd), textcoords="offset points",
                     xytext=(0, -12), ha="center", fontsize=8, color=OURS)
     # The n= labels hang about 20 points under the lowest error bar, beyond matplotlib's 5 %
@@ -56,8 +55,9 @@ def _seeds_panel(ax, main: dict[str, list[dict]]) -> None:
     ax.margins(y=0.15)
     ax.set_xticks(range(len(shown)), [STEP_NAMES[v] for v in shown])
     ax.set_ylabel("test top-1 (%)")
-    ax.set_title("each seed across the variants (grey)")
-    ax.legend(loc="lower right", fontsize=8)
+    # The key is in the title, not a legend: a legend in a corner hid the n= label of any
+    # variant whose error bar reached down into it.
+    ax.set_title("mean ± sd, and each seed across the variants (grey)")
 
 
 def _steps_panel(ax, steps: list[dict]) -> None:
