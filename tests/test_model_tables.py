@@ -116,46 +116,41 @@ def test_a_lone_variant_draws_its_seeds_and_no_step(tmp_path):
     assert not (tmp_path / "none.png").exists()
 
 
-def test_each_variants_run_count_lies_inside_the_seeds_panel():
-    """The ``n=`` under the lowest error bar sat below the axes, cut off, until the panel left
-    room for it (three epochs' MTCM, two seeds well below the rest)."""
+def _drawn_seeds_panel(top1: dict[str, tuple]):
+    """The seeds panel drawn at its size in ``ablation.png``, and its ``n=`` labels."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.text import Annotation
     from model.ablation_plot import _seeds_panel
-    top1 = {"mtcm": (0.8878, 0.8952), "lab": (0.9061, 0.9022, 0.9038),
-            "lab+tab": (0.9034, 0.9019, 0.9050), "full": (0.9030, 0.9017, 0.9034)}
     main = {v: [{"seed": s, "top1": x} for s, x in enumerate(xs)] for v, xs in top1.items()}
     fig, ax = plt.subplots(figsize=(10 / 2.15, 3.8))
     _seeds_panel(ax, main)
     fig.tight_layout()
     fig.canvas.draw()
+    plt.close(fig)  # drawn, so its extents stay measurable; pyplot need not keep it
+    return ax, [c for c in ax.get_children() if isinstance(c, Annotation)]
+
+
+def test_each_variants_run_count_lies_inside_the_seeds_panel():
+    """The ``n=`` under the lowest error bar sat below the axes, cut off, until the panel left
+    room for it (three epochs' MTCM, two seeds well below the rest)."""
+    ax, labels = _drawn_seeds_panel({
+        "mtcm": (0.8878, 0.8952), "lab": (0.9061, 0.9022, 0.9038),
+        "lab+tab": (0.9034, 0.9019, 0.9050), "full": (0.9030, 0.9017, 0.9034)})
     box = ax.get_window_extent()
-    labels = [c for c in ax.get_children() if isinstance(c, Annotation)]
     assert [a.get_text() for a in labels] == ["n=2", "n=3", "n=3", "n=3"]
     for a in labels:
         ext = a.get_window_extent()
         assert box.y0 <= ext.y0 and ext.y1 <= box.y1, (a.get_text(), ext, box)
-    plt.close(fig)
 
 
 def test_nothing_in_the_seeds_panel_covers_a_run_count():
     """A legend in the lower right hid ``n=4`` under MTCM-AB's error bar (three epochs, first
     encoder: LAB's five seeds, LAB + TAB's and MTCM-AB's four)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.text import Annotation
-    from model.ablation_plot import _seeds_panel
-    top1 = {"lab": (0.9054, 0.9062, 0.9061, 0.9035, 0.9037),
-            "lab+tab": (0.9069, 0.9039, 0.9026, 0.9032), "full": (0.9076, 0.9025, 0.9057, 0.9018)}
-    main = {v: [{"seed": s, "top1": x} for s, x in enumerate(xs)] for v, xs in top1.items()}
-    fig, ax = plt.subplots(figsize=(10 / 2.15, 3.8))
-    _seeds_panel(ax, main)
-    fig.tight_layout()
-    fig.canvas.draw()
-    labels = [c for c in ax.get_children() if isinstance(c, Annotation)]
+    ax, labels = _drawn_seeds_panel({
+        "lab": (0.9054, 0.9062, 0.9061, 0.9035, 0.9037),
+        "lab+tab": (0.9069, 0.9039, 0.9026, 0.9032), "full": (0.9076, 0.9025, 0.9057, 0.9018)})
     assert [a.get_text() for a in labels] == ["n=5", "n=4", "n=4"]
     covers = [c for c in ax.get_children() if c.get_visible() and c is not ax.patch
               and c.get_zorder() > labels[0].get_zorder() and hasattr(c, "get_window_extent")]
@@ -163,4 +158,3 @@ def test_nothing_in_the_seeds_panel_covers_a_run_count():
         ext = a.get_window_extent()
         for c in covers:
             assert not ext.overlaps(c.get_window_extent()), (a.get_text(), c)
-    plt.close(fig)
