@@ -28,6 +28,11 @@
 # instead (with FULL_ROWS, or for any protocol), ENCODER=any goes on whatever the file is.
 # VISION=FILE takes FILE as lite8x4k.pth instead of adapting (an hour here), for example an
 # encoder kept from an earlier rebuild. The encoder check applies to it as to an adapted one.
+# KERNELS=avx2 caps torch's, oneDNN's and MKL's kernels at AVX2 (ATEN_CPU_CAPABILITY,
+# ONEDNN_MAX_CPU_ISA, MKL_ENABLE_INSTRUCTIONS) for every step, so that an AVX512 machine adapts
+# the first encoder as AVX2 machines do (session 68); KERNELS=native leaves them as the CPU has
+# them. The default is avx2, except where the encoder expected is the second, which only an
+# AVX512 machine's own kernels give.
 set -euo pipefail
 dir=${1:?usage: every_addition_recipe.sh DIR [VARIANTS [SEEDS [FIRST_SEED]]]}
 variants=${2:-mtcm,lab,lab+tab,full}
@@ -50,6 +55,15 @@ esac
 full_rows=${FULL_ROWS:-${held:+$repo/benchmarks/results/$held}}
 expect=${ENCODER:-}
 if [[ ",$variants," != *,full,* && -z ${FULL_ROWS:-} ]]; then expect=${ENCODER:-$held_encoder}; fi
+second_encoder=faa98a5ce591415a
+kernels=${KERNELS:-$([ "$expect" = $second_encoder ] && echo native || echo avx2)}
+case $kernels in
+  avx2) export ATEN_CPU_CAPABILITY=avx2 ONEDNN_MAX_CPU_ISA=AVX2 MKL_ENABLE_INSTRUCTIONS=AVX2 ;;
+  native) ;;
+  *) echo "every_addition_recipe.sh: KERNELS=$kernels: not avx2 or native (avx2 caps torch's," \
+       "oneDNN's and MKL's kernels at AVX2, which gives the first encoder on any x86 machine)" >&2
+     exit 2 ;;
+esac
 vision=
 if [ -n "${VISION:-}" ]; then  # resolved before the cd, and refused before any hour is spent
   vision=$(realpath -e -- "$VISION" 2>/dev/null) && [ -f "$vision" ] || {
@@ -83,13 +97,14 @@ if [ ! -f lite8x4k.pth ]; then
 fi
 got=$(sha256sum lite8x4k.pth | cut -c1-16)
 cap=$("$bin/python" -c 'import torch; print(torch.backends.cpu.get_cpu_capability())' 2>/dev/null || echo unknown)
-step "lite8x4k.pth is $got (torch's CPU capability here: $cap)"
+step "lite8x4k.pth is $got (kernels $kernels; torch's CPU capability here: $cap)"
 if [[ -n $expect && $expect != any && $got != "$expect" ]]; then
   echo "every_addition_recipe.sh: lite8x4k.pth is $got, but the rows of full that this" \
     "protocol is tabled with were trained on $expect, so the table would set two encoders" \
     "side by side. The adaptation follows the CPU's float kernels (capability $cap here;" \
-    "AVX2 gave bcc1ed11ca5f84cf, AVX512 faa98a5ce591415a): run on a machine whose adaptation" \
-    "gives $expect, or set ENCODER=any to go on anyway." >&2
+    "AVX2 gave bcc1ed11ca5f84cf, as KERNELS=avx2 does on AVX512, and AVX512's own kernels" \
+    "faa98a5ce591415a): run where the adaptation gives $expect (KERNELS=native on an AVX512" \
+    "machine for the second), or set ENCODER=any to go on anyway." >&2
   exit 3
 fi
 step "protocol: $variants, seeds $first.. ($seeds), $epochs epochs, into $out/"

@@ -65,3 +65,17 @@ def test_vision_naming_no_file_stops_before_anything_is_made(tmp_path):
     assert done.returncode == 2
     assert f"VISION={tmp_path / 'no-such.pth'}: no such file" in done.stderr
     assert not (tmp_path / "exp").exists()  # no dataset was begun
+
+
+def test_kernels_are_capped_at_avx2_unless_the_second_encoder_is_expected(tmp_path):
+    folder, _ = prepared(tmp_path / "exp")
+    # three epochs without full: full's held rows are on the second encoder, AVX512's own
+    three = recipe(folder, "mtcm,lab", "1", "0", EPOCHS="3")
+    assert "(kernels native; torch's CPU capability here:" in three.stdout, three.stdout
+    capped = "(kernels avx2; torch's CPU capability here: AVX2)"  # torch saw the cap
+    assert capped in recipe(folder, "lab+tab", "1", "0").stdout  # two epochs: the first encoder
+    assert capped in recipe(folder, "mtcm,lab", "1", "0", EPOCHS="3", KERNELS="avx2").stdout
+    bad = recipe(tmp_path / "new", KERNELS="avx512")
+    assert bad.returncode == 2
+    assert "KERNELS=avx512: not avx2 or native" in bad.stderr
+    assert not (tmp_path / "new").exists()  # refused before any dataset was begun
