@@ -47,15 +47,15 @@ bin=$repo/.venv/bin
 [ -x "$bin/mtcm" ] || bin=$(dirname "$(command -v mtcm)")  # an environment of one's own
 # full's rows must share the protocol's epochs, or Table III would set 2 epochs against 3,
 # and its encoder (held_encoder: the one all five of those rows were trained on)
+first_encoder=bcc1ed11ca5f84cf second_encoder=faa98a5ce591415a  # AVX2's, AVX512's own
 case $epochs in
-  2) held=every-addition-lite8x4k-ds3000+ds1000x6-seeds0-4.csv held_encoder=bcc1ed11ca5f84cf ;;
-  3) held=every-addition-lite8x4k-epochs3.csv held_encoder=faa98a5ce591415a ;;
+  2) held=every-addition-lite8x4k-ds3000+ds1000x6-seeds0-4.csv held_encoder=$first_encoder ;;
+  3) held=every-addition-lite8x4k-epochs3.csv held_encoder=$second_encoder ;;
   *) held= held_encoder= ;;
 esac
 full_rows=${FULL_ROWS:-${held:+$repo/benchmarks/results/$held}}
 expect=${ENCODER:-}
 if [[ ",$variants," != *,full,* && -z ${FULL_ROWS:-} ]]; then expect=${ENCODER:-$held_encoder}; fi
-second_encoder=faa98a5ce591415a
 kernels=${KERNELS:-$([ "$expect" = $second_encoder ] && echo native || echo avx2)}
 case $kernels in
   avx2) export ATEN_CPU_CAPABILITY=avx2 ONEDNN_MAX_CPU_ISA=AVX2 MKL_ENABLE_INSTRUCTIONS=AVX2 ;;
@@ -102,8 +102,8 @@ if [[ -n $expect && $expect != any && $got != "$expect" ]]; then
   echo "every_addition_recipe.sh: lite8x4k.pth is $got, but the rows of full that this" \
     "protocol is tabled with were trained on $expect, so the table would set two encoders" \
     "side by side. The adaptation follows the CPU's float kernels (capability $cap here;" \
-    "AVX2 gave bcc1ed11ca5f84cf, as KERNELS=avx2 does on AVX512, and AVX512's own kernels" \
-    "faa98a5ce591415a): run where the adaptation gives $expect (KERNELS=native on an AVX512" \
+    "AVX2 gave $first_encoder, as KERNELS=avx2 does on AVX512, and AVX512's own kernels" \
+    "$second_encoder): run where the adaptation gives $expect (KERNELS=native on an AVX512" \
     "machine for the second), or set ENCODER=any to go on anyway." >&2
   exit 3
 fi
