@@ -1,7 +1,7 @@
 """``scenegen`` command line.  Thin: parse, then call the library.
 
     scenegen [--scenes N --layout boxes|room|mixed --out DIR --seed S --workers W ...]
-    scenegen instruct DIR [--per-target K --seed S --ambiguous-rate R ...]
+    scenegen instruct DIR [--per-target K --seed S --phrasing v1|v2 --ambiguous-rate R ...]
     scenegen inspect DIR [--json]
     scenegen validate DIR
     scenegen merge OUT SHARD_DIR...
@@ -19,6 +19,7 @@ from .config import ConfigError, GenConfig, build, load_file, parse_range, parse
 from .dataset import SPLITS, DatasetError
 
 SUBCOMMANDS = ("generate", "instruct", "inspect", "validate", "merge", "export-coco")
+PHRASINGS = ("v1", "v2")  # as language.instruct.PHRASINGS; the parser stays import-light
 
 
 def _range_arg(name):
@@ -75,6 +76,9 @@ def generate_parser() -> argparse.ArgumentParser:
     ap.add_argument("--instructions", type=int, metavar="K",
                     help="also write K templated instructions per target, as scenegen instruct "
                          "(default: none)")
+    ap.add_argument("--phrasing", choices=PHRASINGS,
+                    help="phrasing of the instructions that --instructions writes, as scenegen "
+                         "instruct --phrasing (default v1)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
     return ap
 
@@ -85,10 +89,15 @@ def cmd_generate(argv: list[str]) -> int:
     args = vars(generate_parser().parse_args(argv))
     quiet = args.pop("quiet", False)
     per_target = args.pop("instructions", None)
+    phrasing = args.pop("phrasing", None)
+    if phrasing is not None and per_target is None:
+        raise ConfigError("--phrasing applies to the instructions of --instructions K; give both")
     values = load_file(args.pop("config")) if "config" in args else {}
     values.update(args)
     cfg, opts = build(values)
-    instruct_cfg = _instruct_config(per_target=per_target) if per_target is not None else None
+    extra = {"phrasing": phrasing} if phrasing is not None else {}
+    instruct_cfg = _instruct_config(per_target=per_target, **extra) if per_target is not None \
+        else None
     summary = generate(cfg, opts, progress=not quiet)
     print(f"scenegen: {summary}")
     if instruct_cfg is not None:
@@ -123,6 +132,9 @@ def instruct_parser() -> argparse.ArgumentParser:
                     help=f"instructions per target object (default {d.per_target})")
     ap.add_argument("--seed", type=int, default=d.seed, help=f"instruction seed (default {d.seed}); "
                     "combined with the dataset's own seed")
+    ap.add_argument("--phrasing", choices=PHRASINGS, default=d.phrasing,
+                    help="v1: the short templates (annotator template-v1); v2: longer, "
+                         "people-like phrasing (template-v2) (default %(default)s)")
     for name, help_ in (("ambiguous_rate", "share deliberately under-specified"),
                         ("over_rate", "share over-specified"),
                         ("destination_rate", "share with a destination clause"),

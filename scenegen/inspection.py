@@ -64,8 +64,9 @@ def render_text(summary: dict) -> str:
                   f"distinct-3 {ins['distinct_3']}",
                   f"  unique (resolve to their target alone) {ins['unique_share']:.1%}   "
                   f"distinct texts {ins['distinct_texts']:.1%}", "  tags (share of instructions):"]
+        width = max([17, *map(len, ins["tags"])])  # v2's in_surface_position is longer
         for tag, share in ins["tags"].items():
-            lines.append(f"    {tag:<17} {share:6.1%}  {'#' * max(1, round(40 * share))}")
+            lines.append(f"    {tag:<{width}} {share:6.1%}  {'#' * max(1, round(40 * share))}")
     return "\n".join(lines)
 
 

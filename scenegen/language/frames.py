@@ -72,11 +72,15 @@ def resolve_ref(ref: Ref, graph: SceneGraph) -> set[str]:
             and ref.size in (None, n.size)}
 
 
-def resolve(frame: Frame, graph: SceneGraph) -> set[str]:
-    """Every candidate the frame fits.  Position applies last, within the source."""
+def resolve(frame: Frame, graph: SceneGraph, accept=None) -> set[str]:
+    """Every candidate the frame fits.  Position applies last, within the source.
+
+    ``accept(node)``, when given, stands in for the category test: an instruction that calls the
+    target by a shape word ("the green stick") is checked with the shape word's own extension.
+    """
     out = set()
     for i, n in graph.nodes.items():
-        if n.category != frame.category:
+        if (n.category != frame.category) if accept is None else not accept(n):
             continue
         if frame.color is not None and n.color != frame.color:
             continue

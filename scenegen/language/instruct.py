@@ -4,6 +4,10 @@ Deterministic: target j of scene i draws from SeedSequence([dataset seed, instru
 Each instruction is checked by the resolver: ``unique`` is true only when its frame fits the
 target alone.  Human-written and imported instructions already in ``instructions.jsonl`` are
 kept; only ``origin: "template"`` records are replaced.
+
+Two phrasings share the frames: ``v1`` (the original short templates, ``realise.py``) and ``v2``
+(longer, people-like, ``realise_v2.py``).  v1 output is kept byte-identical to what it has
+always been, so datasets made before v2 existed can be regenerated exactly.
 """
 from __future__ import annotations
 
@@ -17,9 +21,12 @@ from ..dataset import Dataset
 from .frames import resolve
 from .graph import SceneGraph
 from .realise import realise
-from .refexp import describe
+from .realise_v2 import realise_v2
+from .refexp import describe, people_overspecify
 
 ANNOTATOR = "template-v1"
+ANNOTATORS = {"v1": ANNOTATOR, "v2": "template-v2"}
+PHRASINGS = tuple(ANNOTATORS)
 
 
 @dataclass(frozen=True)
@@ -32,8 +39,11 @@ class InstructConfig:
     negation_rate: float = 0.35  # chance a usable colour contrast is said as "not <colour>"
     typo_rate: float = 0.05
     casual_rate: float = 0.1
+    phrasing: str = "v1"  # "v2": people-like phrasing (realise_v2.py)
 
     def __post_init__(self):
+        if self.phrasing not in PHRASINGS:
+            raise ValueError(f"phrasing must be one of {', '.join(PHRASINGS)}, got {self.phrasing!r}")
         if not isinstance(self.per_target, int) or not 1 <= self.per_target <= 20:
             raise ValueError(f"per_target must be an integer from 1 to 20, got {self.per_target!r}")
         for name in ("ambiguous_rate", "over_rate", "destination_rate", "negation_rate",
@@ -71,19 +81,32 @@ def _one(graph: SceneGraph, scene: dict, obj: dict, rng, cfg: InstructConfig) ->
     style = "ambiguous" if u < cfg.ambiguous_rate else (
         "over" if u < cfg.ambiguous_rate + cfg.over_rate else "minimal")
     frame = describe(graph, target, rng, style, cfg.negation_rate)
+    if cfg.phrasing == "v2":
+        said = people_overspecify(graph, frame, target, rng, style)
+        if said != frame and style == "minimal":
+            style = "over"
+        frame = said
     others = [s["source_id"] for s in scene["sources"] if s["source_id"] != obj["source_id"]]
     if others and rng.uniform() < cfg.destination_rate:
         frame = frame.with_(destination=others[int(rng.integers(len(others)))])
     fits = resolve(frame, graph)
     assert target in fits, "generator bug: a frame must be true of its target"
     unique = fits == {target}
-    text, tags, template = realise(frame, scene, rng, cfg.typo_rate, cfg.casual_rate)
+    mentions = None
+    if cfg.phrasing == "v2":
+        text, tags, template, mentions = realise_v2(frame, scene, graph, fits, target, rng,
+                                                    cfg.typo_rate, cfg.casual_rate)
+    else:
+        text, tags, template = realise(frame, scene, rng, cfg.typo_rate, cfg.casual_rate)
     if not unique:
         tags.add("ambiguous")
-    return {"scene_id": scene["scene_id"], "target_id": target, "source_id": obj["source_id"],
-            "text": text, "origin": "template", "annotator": ANNOTATOR, "tags": sorted(tags),
-            "split": scene["split"], "unique": unique, "style": style,
-            "frame": frame.to_dict(), "matches": sorted(fits), "template": template}
+    rec = {"scene_id": scene["scene_id"], "target_id": target, "source_id": obj["source_id"],
+           "text": text, "origin": "template", "annotator": ANNOTATORS[cfg.phrasing],
+           "tags": sorted(tags), "split": scene["split"], "unique": unique, "style": style,
+           "frame": frame.to_dict(), "matches": sorted(fits), "template": template}
+    if mentions is not None:
+        rec["mentions"] = mentions
+    return rec
 
 
 def instruct_dataset(root: str | Path, cfg: InstructConfig, progress: bool = True) -> dict:
@@ -98,7 +121,8 @@ def instruct_dataset(root: str | Path, cfg: InstructConfig, progress: bool = Tru
     kept = [r for r in ds.instructions() if r["origin"] != "template"]
     ds.write_instructions(kept + records)
     manifest["counts"]["instructions"] = len(kept) + len(records)
-    manifest["instructions"] = {"generator": ANNOTATOR, **asdict(cfg), "count": len(records)}
+    manifest["instructions"] = {"generator": ANNOTATORS[cfg.phrasing], **asdict(cfg),
+                                "count": len(records)}
     ds.write_manifest(manifest)
     return {"templated": len(records), "kept": len(kept),
             "unique": sum(r["unique"] for r in records)}

@@ -145,3 +145,26 @@ def _underspecify(graph: SceneGraph, frame: Frame, target: str, steps: list[str]
         if len(resolve(loose, graph)) >= 2:
             return loose
     return frame
+
+
+def people_overspecify(graph: SceneGraph, frame: Frame, target: str, rng, style: str) -> Frame:
+    """Phrasing v2: people name the colour and the place almost always, and often a neighbour,
+    whether or not they are needed.  Attributes added stay true of the target; an ambiguous
+    frame gets one only while two or more candidates still fit it."""
+    n = graph.nodes[target]
+
+    def keep(f: Frame) -> bool:
+        return style != "ambiguous" or len(resolve(f, graph)) >= 2
+
+    if frame.color is None and frame.not_color is None and rng.uniform() < 0.7:
+        f = frame.with_(color=n.color)
+        frame = f if keep(f) else frame
+    if frame.source is None and rng.uniform() < 0.8:
+        f = frame.with_(source=n.source_id)
+        frame = f if keep(f) else frame
+    if style != "ambiguous" and frame.relation is None and frame.position is None \
+            and rng.uniform() < 0.2:
+        options = _relation_options(graph, frame, target)
+        if options:
+            frame = options[int(rng.integers(len(options)))]
+    return frame
