@@ -183,15 +183,34 @@ class MTCMAB(nn.Module):
         o_l, a_l = self.lab(tokens, lengths)  # (B, Dlab)
         return F.normalize(self.linguistic(self.drop_in(o_l)), dim=1), o_l, a_l  # l: (B, E)
 
+    def encode_candidates(self, f_t, f_c, x_r) -> dict:
+        """The part of the forward that reads no language: TAB, nCAB and the visual MLP, for
+        every row of f_t (M, Dt), f_c (M, C, h, w), x_r (M, R).  In eval mode it depends on the
+        image and its boxes only, so ``Predictor`` runs it once per scene and hands it back to
+        ``forward`` as ``candidates``.  Training calls it from ``forward`` where those branches
+        always ran: after the language, so that dropout draws in the same order."""
+        x_r, f_t = x_r[:, : self.relation_dim], f_t[:, : self.target_dim]
+        o_t, a_t = self.tab(f_t)  # (M, Dt)
+        o_c, a_c = self.ncab(f_c)  # (M, Hc), (M, h, w)
+        vis_in = torch.cat([self.drop_in(o_t), self.drop_in(o_c), x_r], dim=1)
+        return {"v": F.normalize(self.visual(vis_in), dim=1),  # (M, E)
+                "e_t": F.normalize(self.proj_t(o_t), dim=1),
+                "e_c": F.normalize(self.proj_c(o_c), dim=1), "a_t": a_t, "a_c": a_c}
+
     def forward(self, tokens, lengths, f_t, f_c, x_r, owner, keep=None, neg_tokens=None,
-                neg_lengths=None, keys=None):
+                neg_lengths=None, keys=None, candidates=None):
         """tokens (B, T, Dl); f_t (M, Dt), f_c (M, C, h, w), x_r (M, R) for all M candidates of
         the batch; owner (M,) = the sample each candidate belongs to.  ``keep`` (sorted indices):
         the candidates to score; the relation head still sees all of them, the other branches
         run on the kept ones only (training's mined sub-batch).  ``neg_tokens`` (B, T', Dl):
         one other instruction of each sample's image, embedded as ``l_neg`` for J_p.
         ``keys`` (M, E): v of every candidate (the mining pass's), which the landmark relation
-        looks up the landmark in; without ``keep`` this pass's own v serves."""
+        looks up the landmark in; without ``keep`` this pass's own v serves.  ``candidates``:
+        ``encode_candidates`` of these f_t, f_c, x_r, computed before (eval mode, no ``keep``);
+        f_c is then not read."""
+        if candidates is not None and (self.training or keep is not None):
+            raise ValueError("candidates computed beforehand hold only in eval mode, without keep: "
+                             "training's dropout, batch statistics and mined subsets differ")
         x_r = x_r[:, : self.relation_dim]  # checkpoints from before the in-source ranks use 10
         f_t = f_t[:, : self.target_dim]  # and those from before the colour histogram 1280
         B, l_neg = tokens.shape[0], None
@@ -214,10 +233,8 @@ class MTCMAB(nn.Module):
         if keep is not None:
             f_t, f_c, x_r, owner = f_t[keep], f_c[keep], x_r[keep], owner[keep]
             bonus = bonus[keep] if self.relation is not None else bonus
-        o_t, a_t = self.tab(f_t)  # (M, Dt)
-        o_c, a_c = self.ncab(f_c)  # (M, Hc), (M, h, w)
-        vis_in = torch.cat([self.drop_in(o_t), self.drop_in(o_c), x_r], dim=1)
-        v = F.normalize(self.visual(vis_in), dim=1)  # (M, E)
+        cand = self.encode_candidates(f_t, f_c, x_r) if candidates is None else candidates
+        v = cand["v"]  # (M, E)
         if self.landmark_relation is not None or self.kin is not None:
             if keys is None and keep is not None:
                 raise ValueError("the landmark relation or kin comparison needs keys: v of "
@@ -239,10 +256,8 @@ class MTCMAB(nn.Module):
         if self.lang_source is not None:
             out["lang_source_logits"] = self.lang_source(lang)  # (B, S)
         return {**out, "score": score, "source_logits": src_logits, "v": v, "l": lang,
-                "e_l": F.normalize(self.proj_l(o_l), dim=1),
-                "e_t": F.normalize(self.proj_t(o_t), dim=1),
-                "e_c": F.normalize(self.proj_c(o_c), dim=1),
-                "a_l": a_l, "a_t": a_t, "a_c": a_c}
+                "e_l": F.normalize(self.proj_l(o_l), dim=1), "e_t": cand["e_t"],
+                "e_c": cand["e_c"], "a_l": a_l, "a_t": cand["a_t"], "a_c": cand["a_c"]}
 
 
 BRANCH_TERMS = {"mtcm": (), "lab": ("l",), "lab+tab": ("l", "t"), "full": ("l", "t", "c")}
