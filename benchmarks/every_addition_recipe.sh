@@ -75,17 +75,17 @@ step() { echo "== $(date +%H:%M:%S) $*"; }
 if [ ! -f ds3000/.done ]; then
   step "ds3000: 3,000 mixed scenes, seed 1, two instructions a target (~12 min)"
   rm -rf ds3000 && "$bin/scenegen" --scenes 3000 --layout mixed --seed 1 --out ds3000 \
-    --instructions 2 && touch ds3000/.done
+    --instructions 2 --phrasing v1 && touch ds3000/.done
 fi
 if [ ! -f ds1000/.done ]; then
   step "ds1000: 1,000 mixed scenes, seed 0, one instruction a target (~3 min)"
-  rm -rf ds1000 && "$bin/scenegen" --scenes 1000 --layout mixed --out ds1000 --instructions 1 \
+  rm -rf ds1000 && "$bin/scenegen" --scenes 1000 --layout mixed --out ds1000 --instructions 1 --phrasing v1 \
     && touch ds1000/.done
 fi
 if [ ! -f ds1000x6/.done ]; then
   step "ds1000x6: ds1000's scenes, six instructions a target"
   rm -rf ds1000x6 && cp -r ds1000 ds1000x6 && rm ds1000x6/.done \
-    && "$bin/scenegen" instruct ds1000x6 --per-target 6 && touch ds1000x6/.done
+    && "$bin/scenegen" instruct ds1000x6 --per-target 6 --phrasing v1 && touch ds1000x6/.done
 fi
 if [[ ! -f lite8x4k.pth && -n $vision ]]; then
   step "lite8x4k.pth from $vision (VISION), no adaptation"

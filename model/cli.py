@@ -347,7 +347,9 @@ def parser() -> argparse.ArgumentParser:
                    dest="delta_c", help="context margin in pixels (default 50)")
     p.add_argument("--seed", type=_seed("--seed"), default=0,
                    help="seed of the weights, negatives and batch order" + D)
-    p.add_argument("--epochs", type=_at_least_one("--epochs"), default=30, help="most epochs" + D)
+    # The default recipe (docs/benchmarks.md): 8 cosine epochs train 600 mixed scenes in about
+    # 30 minutes here, features included; 30 constant ones took over an hour.
+    p.add_argument("--epochs", type=_at_least_one("--epochs"), default=8, help="most epochs" + D)
     p.add_argument("--batch-size", type=_at_least_one("--batch-size"), default=32,
                    dest="batch_size", help="instructions a batch" + D)
     p.add_argument("--patience", type=_at_least_one("--patience"), default=5,
@@ -361,6 +363,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--norm", choices=["batch", "layer"], default="batch",
                    help="batch (the paper) or layer (exact under torchrun)" + D)
     _model_options(p)
+    p.set_defaults(lr_schedule="cosine")  # the default recipe's; mtcm experiment keeps constant
     p.add_argument("--float64", action="store_true",
                    help="train in double precision, for exact 1- vs N-process comparisons "
                    "(default: float32)")

@@ -78,7 +78,7 @@ def generate_parser() -> argparse.ArgumentParser:
                          "(default: none)")
     ap.add_argument("--phrasing", choices=PHRASINGS,
                     help="phrasing of the instructions that --instructions writes, as scenegen "
-                         "instruct --phrasing (default v1)")
+                         "instruct --phrasing (default v2)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
     return ap
 

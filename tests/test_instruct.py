@@ -86,7 +86,8 @@ synthetic_objects = st.lists(
 def test_properties_on_synthetic_box_scenes(objects, seed, ambiguous_rate):
     scene = box_scene([(f"o{i}", *o) for i, o in enumerate(objects)])
     cfg = InstructConfig(per_target=3, seed=seed, ambiguous_rate=ambiguous_rate,
-                         over_rate=min(0.5, 1 - ambiguous_rate), typo_rate=0.2, casual_rate=0.2)
+                         over_rate=min(0.5, 1 - ambiguous_rate), typo_rate=0.2, casual_rate=0.2,
+                         phrasing="v1")  # v1's surface forms; v2's: test_language_v2.py
     records = instructions_for_scene(scene, cfg, base_seed=seed % 97, created_at="2026-01-01T00:00:00Z")
     assert len(records) == 3 * len(objects)
     for rec in records:
@@ -99,7 +100,7 @@ def test_properties_on_synthetic_box_scenes(objects, seed, ambiguous_rate):
 @given(st.integers(0, 2**31 - 1), st.sampled_from(["boxes", "room"]))
 def test_properties_on_real_scenes_of_both_layouts(small_dataset, seed, layout):
     scenes = [s for s in Dataset(small_dataset).scenes() if s["layout"] == layout]
-    cfg = InstructConfig(per_target=2, seed=seed)
+    cfg = InstructConfig(per_target=2, seed=seed, phrasing="v1")
     for scene in scenes[:4]:
         for rec in instructions_for_scene(scene, cfg, 7, "2026-01-01T00:00:00Z"):
             check_instruction(rec, scene)
@@ -156,8 +157,8 @@ def corpus_300(tmp_path_factory):
     out = tmp_path_factory.mktemp("corpus") / "d300"
     assert main(["--scenes", "300", "--layout", "mixed", "--seed", "1", "--out", str(out),
                  "--width", "96", "--height", "72", "--box-objects", "5-25",
-                 "--instructions", "3", "--quiet"]) == 0
-    return out
+                 "--instructions", "3", "--phrasing", "v1", "--quiet"]) == 0
+    return out  # v1: PFN-PIC's lengths; v2's longer, people-like ones: test_language_v2.py
 
 
 def test_corpus_variety_on_300_scenes(corpus_300, cli):

@@ -58,8 +58,9 @@ def _copy_fixture(tmp_path: Path) -> Path:
 @pytest.mark.parametrize("args", list(V1_SHA))
 def test_v1_output_is_byte_identical_to_before_v2(cli, tmp_path, args):
     ds = _copy_fixture(tmp_path)
-    assert cli("instruct", ds, *args, "--quiet").code == 0
-    assert _sha(ds / "instructions.jsonl") == V1_SHA[args]
+    assert cli("instruct", ds, *args, "--quiet").code == 0  # the default is v2 now
+    assert _sha(ds / "instructions.jsonl") != V1_SHA[args]
+    assert Dataset(ds).manifest["instructions"]["phrasing"] == "v2"
     assert cli("instruct", ds, *args, "--phrasing", "v1", "--quiet").code == 0
     assert _sha(ds / "instructions.jsonl") == V1_SHA[args]
     m = Dataset(ds).manifest["instructions"]
@@ -80,7 +81,7 @@ def synthetic_v1_records() -> list[dict]:
                  round(float(rng.uniform(-0.16, 0.16)), 4), round(float(rng.uniform(-0.12, 0.12)), 4))
                 for i in range(int(rng.integers(1, 15)))]
         scene = box_scene(objs, scene_id=f"s{s:06d}", index=s)
-        out += instructions_for_scene(scene, InstructConfig(seed=s % 5), 3, CREATED)
+        out += instructions_for_scene(scene, InstructConfig(seed=s % 5, phrasing="v1"), 3, CREATED)
     return out
 
 
@@ -302,7 +303,7 @@ def test_v2_on_a_generated_dataset(mixed_20, tmp_path):
     again = _instruct_copy(mixed_20, tmp_path / "b", "--phrasing", "v2")
     assert _sha(tmp_path / "a" / "instructions.jsonl") == _sha(tmp_path / "b" / "instructions.jsonl")
     assert v2 == again  # deterministic across processes (hash seeds differ)
-    v1 = _instruct_copy(mixed_20, tmp_path / "c")
+    v1 = _instruct_copy(mixed_20, tmp_path / "c", "--phrasing", "v1")
     assert validate_dataset(tmp_path / "a", check_images=False) == []
     m = Dataset(tmp_path / "a").manifest["instructions"]
     assert m["generator"] == "template-v2" and m["phrasing"] == "v2" and m["count"] == len(v2)

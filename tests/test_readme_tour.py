@@ -173,6 +173,8 @@ def test_the_readme_tour_runs_end_to_end(tmp_path):
                 assert server.wait(timeout=20) is not None
             continue
         printed = shell(command, tmp_path, env).stdout
+        ARTIFACTS.mkdir(exist_ok=True)  # what each step printed, to bring the README's up to date
+        (ARTIFACTS / f"tour-step-{title.split('.')[0]}.txt").write_text(f"$ {command}\n{printed}")
         check_printed(title, printed, expected)
         if command.startswith("annotate invite"):
             kind = re.search(r"--kind (\w+)", command).group(1)

@@ -39,7 +39,9 @@ class InstructConfig:
     negation_rate: float = 0.35  # chance a usable colour contrast is said as "not <colour>"
     typo_rate: float = 0.05
     casual_rate: float = 0.1
-    phrasing: str = "v1"  # "v2": people-like phrasing (realise_v2.py)
+    phrasing: str = "v2"  # people-like (realise_v2.py); "v1" the original short templates.
+    # Trained on 600 mixed scenes (+ the free-form train part), 4 epochs, seed 0: people's dev
+    # instructions 78.8 % top-1 with v2 against 70.1 % with v1 (benchmarks/results/freeform-v2.md)
 
     def __post_init__(self):
         if self.phrasing not in PHRASINGS:
