@@ -108,8 +108,9 @@ def main(argv=None) -> int:
         b = base[col][0] if base else None
         ok = holds(ours[col][0], b)
         missed += not ok
-        vs = f" (baseline {100 * b:.1f} %)" if b is not None else ""
-        print(f"target [{'ok' if ok else 'MISSED'}] {what}: {100 * ours[col][0]:.1f} %, "
+        unit = " points" if col == "gap" else " %"  # the gap is a difference of two shares
+        vs = f" (baseline {100 * b:.1f}{unit})" if b is not None else ""
+        print(f"target [{'ok' if ok else 'MISSED'}] {what}: {100 * ours[col][0]:.1f}{unit}, "
               f"{target}{vs}")
     if args.csv:
         args.csv.parent.mkdir(parents=True, exist_ok=True)
