@@ -17,6 +17,7 @@ import sys
 from . import __version__
 from .config import ConfigError, GenConfig, build, load_file, parse_range, parse_shard
 from .dataset import SPLITS, DatasetError
+from .worlds import WORLDS
 
 SUBCOMMANDS = ("generate", "instruct", "inspect", "validate", "merge", "export-coco")
 PHRASINGS = ("v1", "v2")  # as language.instruct.PHRASINGS; the parser stays import-light
@@ -38,6 +39,12 @@ def _shard_arg(text):
         raise argparse.ArgumentTypeError(str(e)) from None
 
 
+def _per_world(name: str) -> str:
+    def text(v):
+        return ("on" if v else "off") if isinstance(v, bool) else "%d-%d" % v
+    return ", ".join(f"{w.name}: {text(getattr(w, name))}" for w in WORLDS.values())
+
+
 def generate_parser() -> argparse.ArgumentParser:
     d = GenConfig()
     ap = argparse.ArgumentParser(
@@ -50,6 +57,9 @@ def generate_parser() -> argparse.ArgumentParser:
     ap.add_argument("--scenes", type=int, help=f"number of scenes (default {d.scenes})")
     ap.add_argument("--layout", choices=["boxes", "room", "mixed"],
                     help=f"scene layout (default {d.layout})")
+    ap.add_argument("--world", choices=list(WORLDS),
+                    help=f"what scenes hold: v1 is the world of datasets made before v2 and "
+                         f"regenerates them byte for byte (default {d.world})")
     ap.add_argument("--out", help="output folder (default ./dataset)")
     ap.add_argument("--seed", type=int, help=f"base seed (default {d.seed})")
     ap.add_argument("--workers", type=int, help="worker processes (default: one per core)")
@@ -58,9 +68,11 @@ def generate_parser() -> argparse.ArgumentParser:
     ap.add_argument("--box-objects", type=_range_arg("--box-objects"), dest="box_objects",
                     help="objects per boxes scene, MIN-MAX (default %d-%d)" % d.box_objects)
     ap.add_argument("--room-objects", type=_range_arg("--room-objects"), dest="room_objects",
-                    help="objects per room scene, MIN-MAX (default %d-%d)" % d.room_objects)
+                    help="objects per room scene, MIN-MAX (default: the world's, "
+                         + _per_world("room_objects") + ")")
     ap.add_argument("--room-sources", type=_range_arg("--room-sources"), dest="room_sources",
-                    help="furniture pieces per room, MIN-MAX (default %d-%d)" % d.room_sources)
+                    help="furniture pieces per room, MIN-MAX (default: the world's, "
+                         + _per_world("room_sources") + ")")
     ap.add_argument("--mixed-room-share", type=float, dest="mixed_room_share",
                     help=f"share of room scenes in mixed (default {d.mixed_room_share})")
     ap.add_argument("--min-visible", type=float, dest="min_visible",
@@ -68,7 +80,9 @@ def generate_parser() -> argparse.ArgumentParser:
                          f"(default {d.min_visible})")
     ap.add_argument("--settle-max-steps", type=int, dest="settle_max_steps",
                     help=f"cap on physics steps while settling (default {d.settle_max_steps})")
-    ap.add_argument("--shadows", action="store_true", help="render shadows, +70%% render time (default: off)")
+    ap.add_argument("--shadows", action=argparse.BooleanOptionalAction,
+                    help="render shadows, about +70%% render time (default: the world's, "
+                         + _per_world("shadows") + ")")
     ap.add_argument("--shard", type=_shard_arg, help="make only shard K of N, 0 <= K < N (default: every scene)")
     ap.add_argument("--previews", action="store_true",
                     help="also write previews/<scene>.png with boxes and labels drawn (default: off)")
@@ -98,6 +112,7 @@ def cmd_generate(argv: list[str]) -> int:
     extra = {"phrasing": phrasing} if phrasing is not None else {}
     instruct_cfg = _instruct_config(per_target=per_target, **extra) if per_target is not None \
         else None
+    print(f"scenegen: {_world_line(cfg)}", file=sys.stderr)
     summary = generate(cfg, opts, progress=not quiet)
     print(f"scenegen: {summary}")
     if instruct_cfg is not None:
@@ -105,6 +120,13 @@ def cmd_generate(argv: list[str]) -> int:
         result = instruct_dataset(opts.out, instruct_cfg, progress=not quiet)
         print(f"scenegen: {_instruct_line(result)}")
     return 0
+
+
+def _world_line(cfg) -> str:
+    """Which world and catalogue a run draws from, said before the first scene."""
+    from .worlds import get_world
+    info = get_world(cfg.world).catalogue_info()
+    return f"world {cfg.world}, catalogue {info.get('description') or info['name']}"
 
 
 def _instruct_config(**kw):

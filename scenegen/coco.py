@@ -23,6 +23,8 @@ def coco_instances(ds: Dataset, split: str | None = None, masks: bool = True) ->
             rle_encode = mask_utils.encode
         except ImportError:
             rle_encode = None
+    # The manifest's ids: a later world's catalogue has categories v1's table lacks.
+    ids = ds.manifest.get("vocabularies", {}).get("category_ids") or catalogue.CATEGORY_IDS
     images, annotations = [], []
     for scene in ds.scenes():
         if split and scene["split"] != split:
@@ -38,7 +40,7 @@ def coco_instances(ds: Dataset, split: str | None = None, masks: bool = True) ->
         for obj in scene["objects"]:
             x, y, w, h = obj["bbox"]
             ann = {"id": len(annotations) + 1, "image_id": image_id,
-                   "category_id": catalogue.CATEGORY_IDS[obj["category"]],
+                   "category_id": ids[obj["category"]],
                    "bbox": [x, y, w, h], "area": obj.get("pixels", w * h), "iscrowd": 0,
                    "object_id": obj["object_id"], "color": obj["color"], "size": obj["size"],
                    "source_id": obj["source_id"], "visible_fraction": obj["visible_fraction"]}
@@ -49,7 +51,7 @@ def coco_instances(ds: Dataset, split: str | None = None, masks: bool = True) ->
     if not images:
         raise DatasetError(ds.root, f"no scenes in split {split!r}" if split else "no scenes")
     categories = [{"id": cid, "name": name, "supercategory": "daily_object"}
-                  for name, cid in catalogue.CATEGORY_IDS.items()]
+                  for name, cid in ids.items()]
     return {"info": {"description": f"fetchlab dataset {ds.manifest['name']}",
                      "version": str(ds.manifest["format_version"])},
             "licenses": [], "images": images, "annotations": annotations,

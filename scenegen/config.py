@@ -8,6 +8,7 @@ from dataclasses import dataclass, fields
 from fractions import Fraction
 from pathlib import Path
 
+from .worlds import DEFAULT_WORLD
 
 
 class ConfigError(ValueError):
@@ -24,16 +25,26 @@ class GenConfig:
     width: int = 640  # measured: 640x480 renders in ~135 ms with TinyRenderer
     height: int = 480
     box_objects: tuple[int, int] = (5, 40)  # mean ~22, close to PFN-PIC's 24 boxes an image
-    room_objects: tuple[int, int] = (2, 5)  # before occlusion culling; WRS-PV averaged 3.4
-    room_sources: tuple[int, int] = (2, 5)  # pieces of furniture in a room corner
+    # None: the world's default (scenegen/worlds.py).  v1: 2-5, as WRS-PV's 3.4 an image; v2:
+    # 5-15, since the paper's rooms are cluttered and a target with no kin teaches little.
+    room_objects: tuple[int, int] | None = None  # before occlusion culling
+    room_sources: tuple[int, int] | None = None  # pieces of furniture in a room corner
     mixed_room_share: float = 0.5  # share of room scenes when layout = "mixed"
     min_visible: float = 0.25  # objects seen less than this are not candidates (occluded)
     splits: tuple[float, float, float] = (0.8, 0.1, 0.1)  # train/val/test
     settle_max_steps: int = 480  # cap: settling was measured at 384-1200 steps to full rest
     settle_speed: float = 5e-3  # m/s; below this every object counts as at rest
-    shadows: bool = False  # shadows cost +70 % render time (measured with TinyRenderer)
+    shadows: bool | None = None  # None: the world's default; +70 % render time with TinyRenderer
+    world: str = DEFAULT_WORLD  # what scenes hold (scenegen/worlds.py); v1 is the world before v2
 
     def __post_init__(self) -> None:
+        from .worlds import WORLDS
+        if self.world not in WORLDS:
+            raise ConfigError(f"world must be one of {', '.join(WORLDS)}, got {self.world!r}")
+        world = WORLDS[self.world]
+        for name in ("room_objects", "room_sources", "shadows"):
+            if getattr(self, name) is None:  # frozen: fill the world's default once, here
+                object.__setattr__(self, name, getattr(world, name))
         check(self)
 
     def to_dict(self) -> dict:
@@ -92,6 +103,8 @@ def check(cfg: GenConfig) -> None:
                           f"got {cfg.settle_max_steps!r}")
     if not cfg.settle_speed > 0:
         raise ConfigError(f"settle_speed must be positive, got {cfg.settle_speed}")
+    if not isinstance(cfg.shadows, bool):
+        raise ConfigError(f"shadows must be true or false, got {cfg.shadows!r}")
 
 
 def split_block(splits) -> list[int]:
@@ -211,4 +224,5 @@ def from_manifest(config: dict) -> GenConfig:
     if unknown:
         raise ConfigError(f"manifest config has settings this scenegen does not know: "
                           f"{', '.join(sorted(unknown))}")
-    return GenConfig(**normalise(config))
+    # Manifests written before worlds existed hold no world: they were made in v1.
+    return GenConfig(**{"world": "v1", **normalise(config)})

@@ -25,6 +25,7 @@ from . import __version__, catalogue, dataset
 from .config import ConfigError, GenConfig, RunOptions, from_manifest
 from .dataset import Dataset, DatasetError, JsonlAppender, atomic_write_bytes
 from .scene import build_scene, scene_id
+from .worlds import get_world
 
 
 class SceneFailed(RuntimeError):
@@ -128,6 +129,8 @@ def _shard_text(shard) -> str:
 
 def build_manifest(cfg: GenConfig, name: str, records: list[dict], complete: bool,
                    shard=None, created: str | None = None) -> dict:
+    world = get_world(cfg.world)
+    info = world.catalogue_info()
     splits = {s: 0 for s in dataset.SPLITS}
     layouts: dict[str, int] = {}
     for r in records:
@@ -146,8 +149,9 @@ def build_manifest(cfg: GenConfig, name: str, records: list[dict], complete: boo
                    "objects": sum(len(r["objects"]) for r in records),
                    "occluded": sum(len(r["occluded"]) for r in records),
                    "layouts": dict(sorted(layouts.items()))},
-        "vocabularies": {"categories": list(catalogue.CATEGORIES),
-                         "category_ids": dict(catalogue.CATEGORY_IDS),
+        "world": {"name": world.name, "summary": world.summary, "catalogue": info},
+        "vocabularies": {"categories": list(info["category_ids"]),
+                         "category_ids": dict(info["category_ids"]),
                          "colors": list(catalogue.PALETTE), "sizes": list(catalogue.SIZES),
                          "sources": sorted({s["name"] for r in records for s in r["sources"]})},
         "splits": splits,

@@ -8,12 +8,13 @@ from __future__ import annotations
 import numpy as np
 from ._pybullet import pybullet as p
 
-from . import catalogue, labels
+from . import labels
 from .bodies import create_body
 from .config import GenConfig, split_block
 from .layouts import get_layout
 from .layouts.base import Stage, Surface
 from .sim import Sim
+from .worlds import get_world
 
 MIN_PIXELS = 12  # below this an object is a few pixels of noise, not a candidate
 MAX_OBJECTS = 254  # mask values are uint8: k + 1 for object o<k>
@@ -90,13 +91,15 @@ def build_scene(sim: Sim, cfg: GenConfig, index: int):
     seed = scene_seed(cfg.seed, index)
     rng = np.random.default_rng(seed)
     sim.reset()
-    stage: Stage = get_layout(cfg.layout)(sim.cid, rng, cfg)
+    world = get_world(cfg.world)
+    sample_object = world.sampler()
+    stage: Stage = get_layout(cfg.layout, cfg.world)(sim.cid, rng, cfg)
     surfaces = [(src, s) for src in stage.sources for s in src.surfaces]
     areas = np.array([s.area for _, s in surfaces])
     placed, bodies = [], []
     for k in range(stage.n_objects):
         src, surf = surfaces[int(rng.choice(len(surfaces), p=areas / areas.sum()))]
-        spec = catalogue.sample_object(rng, max_length=surf.clearance * 0.9)
+        spec = sample_object(rng, max_length=surf.clearance * 0.9)
         orn = _quat_yaw_tilt(rng)
         pos = _place(spec, surf, orn, placed, rng)
         if pos is None:
@@ -132,6 +135,9 @@ def build_scene(sim: Sim, cfg: GenConfig, index: int):
                "position": [round(float(v), 5) for v in pos],
                "orientation": [round(float(v), 6) for v in orn],
                "extent": [round(v, 4) for v in spec.extent]}
+        if world.name != "v1":  # v1's records stay as they were, byte for byte
+            rec["colors"] = list(getattr(spec, "colors", ()) or (spec.color,))
+            rec["model"] = getattr(spec, "model", "") or spec.asset
         candidate = pixels >= MIN_PIXELS and vf >= cfg.min_visible
         (objects if candidate else occluded).append(rec)
     record = {
@@ -145,6 +151,8 @@ def build_scene(sim: Sim, cfg: GenConfig, index: int):
         "sim": {"settle_steps": steps, "at_rest": at_rest, "removed": removed,
                 "requested": stage.n_objects, "placed": len(bodies)},
     }
+    if world.name != "v1":
+        record["world"] = world.name
     return record, rgb, mask
 
 

@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import LAYOUTS, register
+from . import get_layout, register
 
 
 @register("mixed")
 def build(cid: int, rng: np.random.Generator, cfg):
     name = "room" if rng.uniform() < cfg.mixed_room_share else "boxes"
-    return LAYOUTS[name](cid, rng, cfg)
+    return get_layout(name, cfg.world)(cid, rng, cfg)
