@@ -83,9 +83,14 @@ COLOR_VARIANTS = {
 BOX_NOUNS = ["bin", "bin", "box", "tray", "container"]  # "bin" is what people say most
 KIND_WORDS = {"shelf": ["shelf", "bookcase", "shelving unit"], "wagon": ["cart", "trolley", "wagon"],
               "cabinet": ["cabinet", "cupboard"], "table": ["table", "side table"], "bed": ["bed"],
-              "box": ["box"]}
+              "box": ["box"],
+              # world v2's furniture (scenegen/layouts/room_v2.py)
+              "sofa": ["sofa", "couch", "settee"], "counter": ["counter", "kitchen counter", "worktop"],
+              "desk": ["desk", "writing desk"], "sideboard": ["sideboard", "dresser", "low cabinet"]}
 MATERIAL_WORDS = {"wooden": ["wooden", "brown", "wood"], "black": ["black", "dark"],
-                  "grey": ["grey", "gray"], "metal": ["metal", "silver"], "white": ["white"]}
+                  "grey": ["grey", "gray"], "metal": ["metal", "silver"], "white": ["white"],
+                  "dark green": ["dark green", "green"], "navy": ["navy", "dark blue", "blue"],
+                  "beige": ["beige", "cream"]}
 SURFACE_WORDS = {  # by the surface name scenegen records
     "row": ["shelf"], "lower row": ["lower shelf", "bottom shelf"],
     "upper row": ["upper shelf", "top shelf"], "bottom row": ["bottom shelf", "lowest shelf"],
@@ -93,6 +98,8 @@ SURFACE_WORDS = {  # by the surface name scenegen records
     "second row": ["second shelf from the bottom"], "third row": ["third shelf from the bottom"],
     "lower tier": ["lower shelf", "bottom shelf", "lower tier"],
     "upper tier": ["upper shelf", "top shelf", "upper tier"],
+    "seat": ["seat", "cushions"], "lower shelf": ["lower shelf", "shelf under the top"],
+    "middle shelf": ["middle shelf", "open shelf"],
 }
 
 # In-surface regions: u, v are the position relative to the surface centre in half extents
