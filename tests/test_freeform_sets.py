@@ -13,7 +13,9 @@ from scenegen.cli import main as scenegen
 from scenegen.dataset import Dataset, validate_instruction
 
 FREEFORM = Path(__file__).resolve().parents[1] / "benchmarks" / "freeform"
-COMMAND = re.compile(r"`scenegen (--scenes \d+ --layout \w+ --seed \d+) --out data/freeform-(\w+)`")
+# The sets were written on world v1's scenes: their commands pin it, and stay valid with it.
+COMMAND = re.compile(r"`scenegen (--scenes \d+ --world v1 --layout \w+ --seed \d+) "
+                     r"--out data/freeform-(\w+)`")
 
 
 def commands() -> dict[str, list[str]]:
