@@ -31,7 +31,7 @@ def _shape_args(part: Part, collision: bool) -> dict:
 def _shapes(cid: int, part: Part, with_collision: bool) -> tuple[int, int]:
     frame = {"Position": list(part.offset), "Orientation": list(part.orn)}
     col = -1
-    if with_collision:
+    if with_collision and not _visual_only(part):
         # A mesh's stand-in box is already expressed in the body frame, centred on the origin.
         boxed = part.shape == "mesh" and part.collision_mesh is None
         col = p.createCollisionShape(**_shape_args(part, True),
@@ -63,9 +63,14 @@ def create_body(cid: int, parts: list[Part], mass: float, position, orientation=
         linkParentIndices=[0] * n, linkJointTypes=[p.JOINT_FIXED] * n,
         linkJointAxis=[[0, 0, 1]] * n, physicsClientId=cid)
     for link, part in enumerate(parts, -1):
-        # Drop any texture the mesh's .mtl brings, so the colour word is what the image shows.
-        p.changeVisualShape(uid, link, rgbaColor=list(part.rgba), textureUniqueId=-1,
-                            physicsClientId=cid)
+        if part.texture is None:
+            # Drop any texture the mesh's .mtl brings, so the colour word is what the image shows.
+            p.changeVisualShape(uid, link, rgbaColor=list(part.rgba), textureUniqueId=-1,
+                                physicsClientId=cid)
+        elif part.texture != "mtl":  # an explicit image; "mtl" keeps the one already loaded
+            tex = p.loadTexture(str(part.texture), physicsClientId=cid)
+            p.changeVisualShape(uid, link, rgbaColor=list(part.rgba), textureUniqueId=tex,
+                                physicsClientId=cid)
         if mass > 0:
             # Damping stops round objects rolling for seconds; the pose it ends in is the same.
             p.changeDynamics(uid, link, lateralFriction=0.8, spinningFriction=0.001,
@@ -74,7 +79,15 @@ def create_body(cid: int, parts: list[Part], mass: float, position, orientation=
     return uid
 
 
+def _visual_only(part: Part) -> bool:
+    """A mesh with neither a collision mesh nor a stand-in box: the extra parts of a multi-part
+    model, whose first part carries the collision box of the whole object."""
+    return part.shape == "mesh" and part.collision_mesh is None and part.box is None
+
+
 def _weight(part: Part) -> float:
+    if _visual_only(part):
+        return 1e-9  # it has no collision shape, so it carries (almost) none of the mass
     d = part.box if part.shape == "mesh" and part.box else part.dims
     if part.shape == "cylinder":
         return d[0] * d[0] * d[1] + 1e-9

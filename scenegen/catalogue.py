@@ -46,6 +46,9 @@ class Part:
     mesh: str | None = None  # visual mesh, relative to pybullet_data
     collision_mesh: str | None = None  # None with a mesh: box collision of half extents ``box``
     box: tuple[float, float, float] | None = None
+    # None: drop any texture and show ``rgba`` (world v1).  "mtl": keep the texture the mesh's
+    # .mtl names (PyBullet caches it per process).  Any other string: a PNG loaded for the part.
+    texture: str | None = None
 
 
 @dataclass
@@ -59,6 +62,11 @@ class ObjectSpec:
     points: np.ndarray = field(repr=False)  # (N, 3) volume samples in the body frame
     corners: np.ndarray = field(repr=False)  # (M, 3) extreme points: their hull holds the object
     extent: tuple[float, float, float] = (0.0, 0.0, 0.0)  # axis-aligned size in the body frame
+    # World v2 (scenegen.assets): every colour name the object shows (``color`` is the first),
+    # the model it was built from, and its category's shape words.  World v1 leaves them empty.
+    colors: tuple[str, ...] = ()
+    model: str = ""
+    shape_words: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)

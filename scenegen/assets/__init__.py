@@ -1,0 +1,1 @@
+"""World v2's object catalogue: real textured meshes from asset packages plus procedural objects."""
