@@ -2,12 +2,13 @@
 
 A model is available when every distribution that holds its files is installed at the version
 the table was made from (``importlib.metadata``); nothing is ever downloaded.  Before a model is
-first built, ``prepared_parts`` makes a small derived copy of it in a local cache folder: the
-mesh is linked, its .mtl rewritten to name the texture the package's XML uses, and textures over
-``MAX_TEXTURE`` pixels a side are shrunk.  Why: PyBullet caches a texture named by a .mtl for
-the life of the process (p.loadTexture decodes it again on every scene), and a 4096-pixel
-texture costs 48 MB and about 40 ms per body even when cached, for no visible gain in a
-640 x 480 image where an object covers a few thousand pixels.
+first built, ``prepared_parts`` makes a small derived copy of it in a local cache folder (once
+per machine, about 20 s for all models): the mesh is linked (or copied with a material named,
+where it names none), its .mtl is written to name the texture the package's XML uses, and
+textures over ``MAX_TEXTURE`` pixels a side are shrunk.  Why: PyBullet caches a texture named
+by a .mtl for the life of the process (p.loadTexture decodes it again on every scene), and a
+4096-pixel texture costs 48 MB and tens of milliseconds per body even when cached, for no
+visible gain in a 640 x 480 image where an object covers a few thousand pixels.
 """
 from __future__ import annotations
 
@@ -23,8 +24,8 @@ from pathlib import Path
 from .objfile import material_library, obj_materials, obj_mtllib
 
 TABLE = Path(__file__).with_name("models.json")
-MAX_TEXTURE = 1024  # pixels on the longest side of a prepared texture
-CACHE_VERSION = "2"  # bump when the preparation changes, so old copies are not reused
+MAX_TEXTURE = 512  # pixels on the longest side of a prepared texture
+CACHE_VERSION = "3"  # bump when the preparation changes, so old copies are not reused
 
 
 @dataclass(frozen=True)
@@ -74,9 +75,11 @@ def available() -> tuple[MeshModel, ...]:
                  if all(_installed(d) == v for d, v in m.requires.items()) and model_dir(m).is_dir())
 
 
-def packages_used() -> dict[str, str]:
-    """distribution -> version for every distribution that provides an available model."""
-    return dict(sorted({d: v for m in available() for d, v in m.requires.items()}.items()))
+def packages_used(models=None) -> dict[str, str]:
+    """distribution -> version for every distribution that provides one of ``models``
+    (default: the available models)."""
+    models = available() if models is None else models
+    return dict(sorted({d: v for m in models for d, v in m.requires.items()}.items()))
 
 
 def model_dir(model: MeshModel) -> Path:
@@ -113,7 +116,7 @@ def _shrunk_png(src: Path) -> bytes:
         return buf.getvalue()
 
 
-def _prepare_part(model: MeshModel, index: int, part: dict, folder: Path) -> Path:
+def _prepare_part(model: MeshModel, index: int, part: dict) -> Path:
     src_obj = model_dir(model) / part["mesh"]
     key = hashlib.sha256(f"{CACHE_VERSION}|{model.id}|{model.look_key}|{index}".encode()).hexdigest()[:20]
     out = cache_root() / key
@@ -125,6 +128,7 @@ def _prepare_part(model: MeshModel, index: int, part: dict, folder: Path) -> Pat
     if part["texture"]:
         texture = "texture.png"
         _atomic_write(out / texture, _shrunk_png(model_dir(model) / part["texture"]))
+    text = src_obj.read_text(encoding="utf-8", errors="replace")
     lib, names = obj_mtllib(src_obj), obj_materials(src_obj)
     if lib and names:  # the mesh names its materials: link it, supply the library it names
         _atomic_write(out / lib, material_library(names, texture).encode())
@@ -132,8 +136,7 @@ def _prepare_part(model: MeshModel, index: int, part: dict, folder: Path) -> Pat
         return obj
     # No material at all: a copy that names one (the faces follow the first usemtl).
     _atomic_write(out / "fetchlab.mtl", material_library(["fetchlab"], texture).encode())
-    body = [line for line in src_obj.read_text(encoding="utf-8", errors="replace").splitlines()
-            if not line.startswith(("mtllib ", "usemtl "))]
+    body = [line for line in text.splitlines() if not line.startswith(("mtllib ", "usemtl "))]
     _atomic_write(obj, "\n".join(["mtllib fetchlab.mtl", "usemtl fetchlab", *body, ""]).encode())
     return obj
 
@@ -153,5 +156,4 @@ def _link(src: Path, dst: Path) -> None:
 def prepared_parts(model_id: str) -> tuple[Path, ...]:
     """Absolute paths of the prepared OBJ of each part of a model (made on first use)."""
     model = next(m for m in available() if m.id == model_id)
-    folder = model_dir(model)
-    return tuple(_prepare_part(model, i, part, folder) for i, part in enumerate(model.parts))
+    return tuple(_prepare_part(model, i, part) for i, part in enumerate(model.parts))
