@@ -231,3 +231,29 @@ def test_the_docs_tables_are_the_catalogues_data():
     doc = Path(__file__).resolve().parents[1] / "docs" / "catalogue.md"
     text = doc.read_text(encoding="utf-8")
     assert doctable.refresh(text) == text, "run python -m scenegen.assets.doctable --write docs/catalogue.md"
+
+
+def test_a_msh_converts_to_the_obj_the_package_ships_beside_it():
+    """ketchup ships both forms: the converted .msh has the OBJ's positions and texture coords."""
+    from scenegen.assets.objfile import msh_to_obj
+    m = next(m for m in library.table() if m.id == "libero:stable_hope_objects/ketchup")
+    folder = library.model_dir(m)
+    def corners(text):
+        v, vt, out = [], [], []
+        for line in text.splitlines():
+            if line.startswith("v "):
+                v.append([float(x) for x in line.split()[1:4]])
+            elif line.startswith("vt "):
+                vt.append([float(x) for x in line.split()[1:3]])
+            elif line.startswith("f ") and len(out) < 300:
+                for tok in line.split()[1:]:
+                    i, j = (int(x) - 1 for x in tok.split("/")[:2])
+                    out.append(v[i] + vt[j])
+        return np.array(out)
+    converted = corners(msh_to_obj(folder / "visual/textured_vis.msh", "x.mtl", "x"))
+    shipped = corners((folder / "textured.obj").read_text())
+    assert np.allclose(converted, shipped, atol=1e-5)
+    cookies = next(m for m in library.available() if m.id.endswith("/cookies"))
+    assert cookies.parts[0]["mesh"].endswith(".msh")
+    (obj,) = library.prepared_parts(cookies.id)
+    assert Path(obj).suffix == ".obj" and "\nvt " in Path(obj).read_text()

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
-from .objfile import material_library, obj_materials, obj_mtllib
+from .objfile import material_library, msh_to_obj, obj_materials, obj_mtllib
 
 TABLE = Path(__file__).with_name("models.json")
 MAX_TEXTURE = 512  # pixels on the longest side of a prepared texture
@@ -120,7 +120,7 @@ def _prepare_part(model: MeshModel, index: int, part: dict) -> Path:
     src_obj = model_dir(model) / part["mesh"]
     key = hashlib.sha256(f"{CACHE_VERSION}|{model.id}|{model.look_key}|{index}".encode()).hexdigest()[:20]
     out = cache_root() / key
-    obj = out / Path(part["mesh"]).name
+    obj = out / Path(part["mesh"]).with_suffix(".obj").name
     if obj.exists():
         return obj
     out.mkdir(parents=True, exist_ok=True)
@@ -128,6 +128,10 @@ def _prepare_part(model: MeshModel, index: int, part: dict) -> Path:
     if part["texture"]:
         texture = "texture.png"
         _atomic_write(out / texture, _shrunk_png(model_dir(model) / part["texture"]))
+    if src_obj.suffix == ".msh":  # shipped only as MuJoCo's binary mesh: an OBJ copy of it
+        _atomic_write(out / "fetchlab.mtl", material_library(["fetchlab"], texture).encode())
+        _atomic_write(obj, msh_to_obj(src_obj, "fetchlab.mtl", "fetchlab").encode())
+        return obj
     text = src_obj.read_text(encoding="utf-8", errors="replace")
     lib, names = obj_mtllib(src_obj), obj_materials(src_obj)
     if lib and names:  # the mesh names its materials: link it, supply the library it names

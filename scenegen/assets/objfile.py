@@ -1,6 +1,9 @@
-"""The little of the Wavefront OBJ/MTL formats the catalogue needs: vertices, mtllib, map_Kd."""
+"""The little of the Wavefront OBJ/MTL formats the catalogue needs: vertices, mtllib, map_Kd;
+and MuJoCo's binary .msh, for the models a package ships only in that form."""
 from __future__ import annotations
 
+import functools
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -56,3 +59,37 @@ def material_library(names: list[str], texture: str | None) -> str:
         if texture:
             out.append(f"map_Kd {texture}")
     return "\n".join(out) + "\n"
+
+
+@functools.lru_cache(maxsize=8)
+def read_msh(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """MuJoCo's legacy .msh: int32 counts (vertices, normals, texcoords, faces), then float32
+    positions, normals, texture coordinates and int32 faces."""
+    data = Path(path).read_bytes()
+    nv, nn, nt, nf = struct.unpack("<4i", data[:16])
+    floats = np.frombuffer(data, dtype="<f4", count=3 * nv + 3 * nn + 2 * nt, offset=16)
+    faces = np.frombuffer(data, dtype="<i4", count=3 * nf, offset=16 + 4 * len(floats))
+    pos = floats[:3 * nv].reshape(-1, 3).astype(np.float64)
+    normals = floats[3 * nv:3 * nv + 3 * nn].reshape(-1, 3).astype(np.float64)
+    uv = floats[3 * (nv + nn):].reshape(-1, 2).astype(np.float64)
+    return pos, normals, uv, faces.reshape(-1, 3)
+
+
+def msh_to_obj(path: Path, mtllib: str, material: str) -> str:
+    """The same mesh as OBJ text.  MuJoCo flips the texture's v when it reads an OBJ, so its
+    .msh holds 1 - v (checked against a model shipped in both forms); it is flipped back."""
+    pos, normals, uv, faces = read_msh(path)
+    lines = [f"mtllib {mtllib}", f"usemtl {material}"]
+    lines += [f"v {x:.6g} {y:.6g} {z:.6g}" for x, y, z in pos]
+    lines += [f"vt {u:.6g} {1.0 - v:.6g}" for u, v in uv]
+    lines += [f"vn {x:.5g} {y:.5g} {z:.5g}" for x, y, z in normals]
+    has_uv, has_n = len(uv) == len(pos), len(normals) == len(pos)
+    for a, b, c in faces + 1:
+        corner = [f"{i}/{i if has_uv else ''}/{i if has_n else ''}".rstrip("/") for i in (a, b, c)]
+        lines.append("f " + " ".join(corner))
+    return "\n".join(lines) + "\n"
+
+
+def mesh_vertices_of(path: Path) -> np.ndarray:
+    """Vertex positions of an OBJ or a .msh file."""
+    return read_msh(Path(path))[0] if str(path).endswith(".msh") else obj_vertices(path)

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..catalogue import _rotate
-from .objfile import mtl_textures, obj_mtllib, obj_vertices
+from .objfile import mesh_vertices_of, mtl_textures, obj_mtllib
 
 HERE = Path(__file__).parent
 SOURCES = HERE / "sources.toml"
@@ -83,7 +83,7 @@ def _libero_parts(folder: Path, xml_name: str) -> tuple[list[dict], tuple]:
             continue
         mesh = meshes[g.get("mesh")]
         file = mesh.get("file")
-        obj = file if file.endswith(".obj") else file.replace("visual/", "").replace("_vis.msh", ".obj")
+        obj = _obj_for(folder, file)
         mat = materials.get(g.get("material"))
         texture = textures.get(mat.get("texture")) if mat is not None else None
         rgba = g.get("rgba") or (mat.get("rgba") if mat is not None else None) or "1 1 1 1"
@@ -96,6 +96,18 @@ def _libero_parts(folder: Path, xml_name: str) -> tuple[list[dict], tuple]:
     return parts, quat
 
 
+def _obj_for(folder: Path, msh: str) -> str:
+    """The OBJ the package ships beside a .msh: the same name, else the folder's one visual OBJ
+    (black_bowl reuses akita_black_bowl.obj); else the .msh itself, converted when prepared."""
+    if msh.endswith(".obj"):
+        return msh
+    same = msh.replace("visual/", "").replace("_vis.msh", ".obj")
+    if (folder / same).exists():
+        return same
+    objs = sorted(p.name for p in folder.glob("*.obj") if not p.stem.endswith("_col"))
+    return objs[0] if len(objs) == 1 else msh
+
+
 def _pybullet_parts(folder: Path, mesh: str, scale) -> list[dict]:
     lib = obj_mtllib(folder / mesh)
     tex = mtl_textures(folder / Path(mesh).parent / lib) if lib else []
@@ -104,7 +116,8 @@ def _pybullet_parts(folder: Path, mesh: str, scale) -> list[dict]:
 
 
 def _bounds(folder: Path, parts: list[dict], orn) -> tuple[list[float], list[float]]:
-    verts = np.concatenate([obj_vertices(folder / p["mesh"]) * np.array(p["scale"]) for p in parts])
+    verts = np.concatenate([mesh_vertices_of(folder / p["mesh"]) * np.array(p["scale"])
+                            for p in parts])
     rot = _rotate(verts, orn)
     lo, hi = rot.min(0), rot.max(0)
     return [round(float(v), 6) for v in (lo + hi) / 2], [round(float(v), 6) for v in hi - lo]
