@@ -9,7 +9,20 @@ import numpy as np
 
 from .frames import Frame, Ref
 
-NOUNS = {  # the first name is the canonical one; others are synonyms (tag category_synonym)
+class _Nouns(dict):
+    """World v1's nouns as written below; a category only a later world's catalogue holds
+    takes that catalogue's synonyms (scenegen/assets/categories.toml), its usual name first."""
+
+    def __missing__(self, category: str) -> list[str]:
+        from ..assets.catalogue import category_table
+        row = category_table().get(category)
+        if row is None:
+            raise KeyError(category)
+        self[category] = list(row["synonyms"])
+        return self[category]
+
+
+NOUNS = _Nouns({  # the first name is the canonical one; others are synonyms (tag category_synonym)
     "mug": ["mug", "coffee mug"], "duck": ["duck", "rubber duck", "toy duck"],
     "teddy_bear": ["teddy bear", "teddy", "stuffed bear", "plush bear"],
     "lego_brick": ["lego brick", "lego", "toy brick"], "jenga_block": ["jenga block", "jenga piece"],
@@ -20,7 +33,7 @@ NOUNS = {  # the first name is the canonical one; others are synonyms (tag categ
     "book": ["book", "notebook"], "ball": ["ball", "toy ball"],
     "glue_stick": ["glue stick", "glue"], "marker": ["marker", "marker pen", "felt pen"],
     "tissue_box": ["tissue box", "box of tissues"], "remote": ["remote", "remote control", "tv remote"],
-}
+})
 SIZE_WORDS = {"small": ["small", "little"], "medium": ["medium-sized", "mid-sized"],
               "large": ["large", "big"]}
 BOX_WORDS = {"tl": ["top left", "upper left"], "tr": ["top right", "upper right"],
