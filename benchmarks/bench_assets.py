@@ -138,8 +138,9 @@ def _run(args: list[str]) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", help="also write the report to this file")
-    ap.add_argument("--scenes", type=int, default=8, help="scenes per figure in part 2")
-    ap.add_argument("--generator-scenes", type=int, default=40, help="scenes per run in part 3")
+    ap.add_argument("--scenes", type=int, default=5, help="scenes per process in part 2")
+    ap.add_argument("--generator-scenes", type=int, default=30, help="scenes per run in part 3")
+    ap.add_argument("--rounds", type=int, default=3, help="alternating rounds in parts 2 and 3")
     ap.add_argument("--child", nargs="+", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
@@ -157,23 +158,35 @@ def main(argv=None) -> int:
         lines.append(f"   {model.split('/')[-1]:12s} prepared copy {prep['first_ms']:7.1f} / "
                      f"{prep['again_ms']:6.1f}    package files + loadTexture "
                      f"{naive['first_ms']:7.1f} / {naive['again_ms']:6.1f}")
-    lines += ["", f"2. A 20-object scene, median of {args.scenes} (ms): build / 240 physics steps / "
-              "render / total"]
+    # The machine may be shared: rounds alternate the kinds, so a busy minute hits them all.
+    kinds = (("procedural", "world v2 procedural"), ("v1", "world v1 objects"),
+             ("mesh-cold", "v2 meshes, cold"), ("mesh", "v2 meshes, warm"))
+    runs: dict[str, list[dict]] = {k: [] for k, _ in kinds}
+    for _ in range(args.rounds):
+        for kind, _ in kinds:
+            runs[kind].append(_run(["scene", kind, str(args.scenes)]))
+    lines += ["", f"2. A 20-object scene, median over {args.rounds} rounds of {args.scenes} scenes "
+              "(ms): build / 240 physics steps / render / total"]
     base = None
-    for kind, label in (("procedural", "world v2 procedural"), ("v1", "world v1 objects"),
-                        ("mesh-cold", "v2 meshes, cold"), ("mesh", "v2 meshes, warm")):
-        r = _run(["scene", kind, str(args.scenes)])
+    for kind, label in kinds:
+        r = {k: statistics.median(x[k] for x in runs[kind]) for k in ("build_ms", "physics_ms",
+                                                                       "render_ms")}
         total = r["build_ms"] + r["physics_ms"] + r["render_ms"]
         base = base or total
         lines.append(f"   {label:22s} {r['build_ms']:7.1f} / {r['physics_ms']:7.1f} / "
                      f"{r['render_ms']:7.1f} / {total:7.1f}   x{total / base:.2f} of procedural")
     n = args.generator_scenes
     lines += ["", f"3. The generator, {n} boxes scenes at 640 x 480 in one process (a fresh process "
-              "each, so each pays its models' first loads once)"]
+              f"each, so each pays its models' first loads once), median of {args.rounds} rounds"]
+    cats = (("scenegen.catalogue", "world v1's catalogue"),
+            ("scenegen.assets.catalogue", "world v2's catalogue"))
+    secs: dict[str, list[float]] = {m: [] for m, _ in cats}
+    for _ in range(args.rounds):
+        for module, _ in cats:
+            secs[module].append(_generate(module, n))
     base = None
-    for module, label in (("scenegen.catalogue", "world v1's catalogue"),
-                          ("scenegen.assets.catalogue", "world v2's catalogue")):
-        sec = _generate(module, n)
+    for module, label in cats:
+        sec = statistics.median(secs[module])
         base = base or sec
         lines.append(f"   {label:22s} {sec:6.1f} s = {n / sec:.2f} scenes/s per process   "
                      f"x{sec / base:.2f}")

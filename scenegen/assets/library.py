@@ -86,13 +86,18 @@ def model_dir(model: MeshModel) -> Path:
     return Path(metadata.distribution(model.dist).locate_file(model.path))
 
 
+@functools.lru_cache(maxsize=1)
 def cache_root() -> Path:
-    """$FETCHLAB_ASSET_CACHE, else $XDG_CACHE_HOME/fetchlab/assets, else ~/.cache/fetchlab/assets."""
+    """$FETCHLAB_ASSET_CACHE, else $XDG_CACHE_HOME/fetchlab/assets, else ~/.cache/fetchlab/assets;
+    the system's temporary folder where that cannot be written (a read-only home)."""
     env = os.environ.get("FETCHLAB_ASSET_CACHE")
-    if env:
-        return Path(env)
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "fetchlab" / "assets"
+    root = Path(env) if env else Path(base) / "fetchlab" / "assets"
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        return root
+    except OSError:
+        return Path(tempfile.gettempdir()) / "fetchlab-assets"
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
