@@ -83,6 +83,16 @@ def generate_parser() -> argparse.ArgumentParser:
     ap.add_argument("--shadows", action=argparse.BooleanOptionalAction,
                     help="render shadows, about +70%% render time (default: the world's, "
                          + _per_world("shadows") + ")")
+    ap.add_argument("--renderer", metavar="{auto,tiny,egl}",
+                    help="auto: EGL where a GPU renders it (checked first), else TinyRenderer; "
+                         "tiny: TinyRenderer, the reference, on every machine; egl: EGL or a "
+                         f"one-line error; world v1's auto is tiny (default {d.renderer})")
+    ap.add_argument("--camera-noise", metavar="SIGMA", dest="camera_noise",
+                    help="sensor noise added to the RGB image, standard deviation in 8-bit "
+                         "levels; masks, boxes and poses unchanged (default 0 = off)")
+    ap.add_argument("--blur", metavar="PX",
+                    help="Gaussian blur of the RGB image, standard deviation in pixels; masks "
+                         "never blurred (default 0 = off)")
     ap.add_argument("--shard", type=_shard_arg, help="make only shard K of N, 0 <= K < N (default: every scene)")
     ap.add_argument("--previews", action="store_true",
                     help="also write previews/<scene>.png with boxes and labels drawn (default: off)")
@@ -113,7 +123,10 @@ def cmd_generate(argv: list[str]) -> int:
     instruct_cfg = _instruct_config(per_target=per_target, **extra) if per_target is not None \
         else None
     print(f"scenegen: {_world_line(cfg)}", file=sys.stderr)
-    summary = generate(cfg, opts, progress=not quiet)
+    from .sim import choose_renderer
+    render = choose_renderer(cfg.renderer, cfg.world)  # may probe EGL in a child process
+    summary = generate(cfg, opts, progress=not quiet, render=render,
+                       announce=lambda r: print(f"scenegen: {r.line()}", file=sys.stderr))
     print(f"scenegen: {summary}")
     if instruct_cfg is not None:
         from .language import instruct_dataset

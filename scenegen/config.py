@@ -10,6 +10,8 @@ from pathlib import Path
 
 from .worlds import DEFAULT_WORLD
 
+RENDERERS = ("auto", "tiny", "egl")  # scenegen/sim.py: choose_renderer; docs/rendering.md
+
 
 class ConfigError(ValueError):
     """A bad setting; the message names the setting and what is allowed."""
@@ -36,6 +38,11 @@ class GenConfig:
     settle_speed: float = 5e-3  # m/s; below this every object counts as at rest
     shadows: bool | None = None  # None: the world's default; +70 % render time with TinyRenderer
     world: str = DEFAULT_WORLD  # what scenes hold (scenegen/worlds.py); v1 is the world before v2
+    # auto: EGL where a GPU renders it (checked in a child process), else TinyRenderer, the
+    # reference; renders differ between the two, so byte identity holds per renderer.
+    renderer: str = "auto"
+    camera_noise: float = 0.0  # sensor noise sd in 8-bit levels, after rendering; 0 = off
+    blur: float = 0.0  # Gaussian blur sd in pixels, before the noise; 0 = off; masks never
 
     def __post_init__(self) -> None:
         from .worlds import WORLDS
@@ -45,6 +52,13 @@ class GenConfig:
         for name in ("room_objects", "room_sources", "shadows"):
             if getattr(self, name) is None:  # frozen: fill the world's default once, here
                 object.__setattr__(self, name, getattr(world, name))
+        from .camera_effects import MAX_BLUR, MAX_NOISE, check_value
+        for name, top, unit in (("camera_noise", MAX_NOISE, "8-bit levels"),
+                                ("blur", MAX_BLUR, "pixels")):
+            try:  # a number (or its text, from a flag) to a float, once, here
+                object.__setattr__(self, name, check_value(name, getattr(self, name), top, unit))
+            except ValueError as e:
+                raise ConfigError(str(e)) from None
         check(self)
 
     def to_dict(self) -> dict:
@@ -105,6 +119,8 @@ def check(cfg: GenConfig) -> None:
         raise ConfigError(f"settle_speed must be positive, got {cfg.settle_speed}")
     if not isinstance(cfg.shadows, bool):
         raise ConfigError(f"shadows must be true or false, got {cfg.shadows!r}")
+    if cfg.renderer not in RENDERERS:
+        raise ConfigError(f"renderer must be one of {', '.join(RENDERERS)}, got {cfg.renderer!r}")
 
 
 def split_block(splits) -> list[int]:

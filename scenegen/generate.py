@@ -60,9 +60,14 @@ def png_bytes(array: np.ndarray) -> bytes:
 _STATE: dict = {}
 
 
-def _init_worker(cfg: GenConfig, out: str, previews: bool) -> None:
+def _init_worker(cfg: GenConfig, out: str, previews: bool, renderer: str = "tiny",
+                 pooled: bool = False) -> None:
     from .sim import Sim
-    _STATE.update(cfg=cfg, out=Path(out), previews=previews, sim=Sim())
+    if pooled and renderer == "egl":  # the plugin says goodbye on stdout when a worker ends
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+        os.close(devnull)
+    _STATE.update(cfg=cfg, out=Path(out), previews=previews, sim=Sim(renderer))
 
 
 def make_scene(index: int) -> dict:
@@ -84,7 +89,7 @@ def make_scene(index: int) -> dict:
 
 # --------------------------------------------------------------------------- folder state
 
-def _existing(out: Path, cfg: GenConfig, shard) -> dict[int, dict]:
+def _existing(out: Path, cfg: GenConfig, shard, renderer: str = "tiny") -> dict[int, dict]:
     """Complete scenes already in ``out`` (after repairing a torn tail); checks compatibility."""
     manifest_path = out / dataset.MANIFEST
     scenes_path = out / dataset.SCENES
@@ -96,11 +101,18 @@ def _existing(out: Path, cfg: GenConfig, shard) -> dict[int, dict]:
         return {}
     manifest = dataset.read_manifest(out)
     old = from_manifest(manifest["config"])
-    diffs = [k for k, v in old.to_dict().items() if k != "scenes" and v != cfg.to_dict()[k]]
+    # The renderer setting may differ (auto vs tiny) as long as the renderer it resolves to does.
+    diffs = [k for k, v in old.to_dict().items()
+             if k not in ("scenes", "renderer") and v != cfg.to_dict()[k]]
     if diffs:
         k = diffs[0]
         raise ConfigError(f"{out} was generated with {k}={old.to_dict()[k]!r}, this run asks "
                           f"for {k}={cfg.to_dict()[k]!r}; resume with the same settings or use "
+                          f"another --out")
+    old_renderer = rendered_with(manifest)
+    if old_renderer != renderer:
+        raise ConfigError(f"{out} was rendered with renderer {old_renderer}, this run renders "
+                          f"with {renderer}; resume with --renderer {old_renderer} or use "
                           f"another --out")
     old_shard = tuple(manifest["shard"]) if manifest.get("shard") else None
     if old_shard != shard:
@@ -123,12 +135,18 @@ def _existing(out: Path, cfg: GenConfig, shard) -> dict[int, dict]:
     return kept
 
 
+def rendered_with(manifest: dict) -> str:
+    """The renderer that drew a dataset: its manifest's ``render``; tiny before that existed."""
+    return (manifest.get("render") or {}).get("renderer", "tiny")
+
+
 def _shard_text(shard) -> str:
     return "none" if shard is None else f"{shard[0]}/{shard[1]}"
 
 
 def build_manifest(cfg: GenConfig, name: str, records: list[dict], complete: bool,
-                   shard=None, created: str | None = None) -> dict:
+                   shard=None, created: str | None = None, render: dict | None = None) -> dict:
+    """The manifest; ``render`` (``RenderChoice.to_record()``) says which renderer drew it."""
     world = get_world(cfg.world)
     info = world.catalogue_info()
     splits = {s: 0 for s in dataset.SPLITS}
@@ -150,6 +168,7 @@ def build_manifest(cfg: GenConfig, name: str, records: list[dict], complete: boo
                    "occluded": sum(len(r["occluded"]) for r in records),
                    "layouts": dict(sorted(layouts.items()))},
         "world": {"name": world.name, "summary": world.summary, "catalogue": info},
+        **({"render": render} if render is not None else {}),
         "vocabularies": {"categories": list(info["category_ids"]),
                          "category_ids": dict(info["category_ids"]),
                          "colors": list(catalogue.PALETTE), "sizes": list(catalogue.SIZES),
@@ -160,10 +179,18 @@ def build_manifest(cfg: GenConfig, name: str, records: list[dict], complete: boo
 
 # --------------------------------------------------------------------------- the run
 
-def generate(cfg: GenConfig, opts: RunOptions, progress: bool = True) -> Summary:
+def generate(cfg: GenConfig, opts: RunOptions, progress: bool = True,
+             render=None, announce=None) -> Summary:
+    """Make (or resume) the dataset.  ``render``: a ``sim.RenderChoice`` already made; None
+    chooses from ``cfg.renderer`` here.  ``announce(render)`` is called once the folder is
+    accepted, before the first scene (the CLI says the renderer there)."""
+    from .sim import choose_renderer
     out = Path(opts.out)
     start = time.perf_counter()
-    existing = _existing(out, cfg, opts.shard)
+    render = render or choose_renderer(cfg.renderer, cfg.world)
+    existing = _existing(out, cfg, opts.shard, render.renderer)
+    if announce is not None:
+        announce(render)
     (out / "images").mkdir(parents=True, exist_ok=True)
     (out / "masks").mkdir(exist_ok=True)
     name = opts.name or out.resolve().name
@@ -174,14 +201,15 @@ def generate(cfg: GenConfig, opts: RunOptions, progress: bool = True) -> Summary
     created = None
     if (out / dataset.MANIFEST).exists():
         created = ds.manifest["created"]
-    ds.write_manifest(build_manifest(cfg, name, list(existing.values()), False, shard, created))
+    ds.write_manifest(build_manifest(cfg, name, list(existing.values()), False, shard, created,
+                                     render.to_record()))
     workers = opts.workers or os.cpu_count() or 1
     workers = max(1, min(workers, len(todo))) if todo else 1
     made = 0
     with JsonlAppender(out / dataset.SCENES, "scene") as log, \
             tqdm(total=len(wanted), initial=len(wanted) - len(todo), unit="scene",
                  desc="scenegen", disable=not progress, dynamic_ncols=True) as bar:
-        for record in _records(todo, cfg, out, workers, opts.previews):
+        for record in _records(todo, cfg, out, workers, opts.previews, render.renderer):
             log.append(record)
             made += 1
             bar.update()
@@ -193,25 +221,30 @@ def generate(cfg: GenConfig, opts: RunOptions, progress: bool = True) -> Summary
             if not (out / "previews" / f"{r['scene_id']}.png").exists():
                 write_preview(out, r)
     complete = len(records) == len(wanted)
-    ds.write_manifest(build_manifest(cfg, name, records, complete, shard, created))
+    ds.write_manifest(build_manifest(cfg, name, records, complete, shard, created,
+                                     render.to_record()))
     return Summary(out, len(records), made, time.perf_counter() - start,
                    {s: sum(r["split"] == s for r in records) for s in dataset.SPLITS},
                    sum(len(r["objects"]) for r in records))
 
 
-def _records(todo: list[int], cfg: GenConfig, out: Path, workers: int, previews: bool):
+def _records(todo: list[int], cfg: GenConfig, out: Path, workers: int, previews: bool,
+             renderer: str = "tiny"):
     if not todo:
         return
     if workers == 1:  # in-process: no pickling, and a debugger sees the scene code
-        _init_worker(cfg, str(out), previews)
+        _init_worker(cfg, str(out), previews, renderer)
         try:
             for i in todo:
                 yield make_scene(i)
         finally:
             _STATE.pop("sim").close()
         return
-    ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    pool = ctx.Pool(workers, initializer=_init_worker, initargs=(cfg, str(out), previews))
+    # EGL (Mesa's or a GPU driver's threads) does not survive a fork of a process that used it.
+    fork = sys.platform.startswith("linux") and renderer != "egl"
+    ctx = mp.get_context("fork" if fork else "spawn")
+    pool = ctx.Pool(workers, initializer=_init_worker,
+                    initargs=(cfg, str(out), previews, renderer, True))
     try:
         yield from pool.imap_unordered(make_scene, todo, chunksize=1)
         pool.close()

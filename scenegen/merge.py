@@ -8,7 +8,7 @@ from pathlib import Path
 from . import dataset
 from .config import ConfigError, from_manifest
 from .dataset import Dataset, DatasetError
-from .generate import build_manifest
+from .generate import build_manifest, rendered_with
 
 
 def merge(out: str | Path, shard_dirs: list[str | Path], name: str | None = None) -> Dataset:
@@ -26,6 +26,10 @@ def merge(out: str | Path, shard_dirs: list[str | Path], name: str | None = None
             raise ConfigError(f"{d} was made with {diff}={m['config'][diff]!r}, {shard_dirs[0]} "
                               f"with {diff}={first['config'].get(diff)!r}: shards of different "
                               f"datasets cannot be merged")
+        if rendered_with(m) != rendered_with(first):
+            raise ConfigError(f"{d} was rendered with renderer {rendered_with(m)}, "
+                              f"{shard_dirs[0]} with {rendered_with(first)}: shards of different "
+                              f"renderers cannot be merged")
         if not m.get("shard"):
             raise ConfigError(f"{d} is not a shard (made without --shard)")
         k, nn = m["shard"]
@@ -60,7 +64,7 @@ def merge(out: str | Path, shard_dirs: list[str | Path], name: str | None = None
     ds = Dataset(_mkdir(out))
     ds.write_scenes(records)
     ds.write_manifest(build_manifest(cfg, name or out.resolve().name, records, True, None,
-                                     first["created"]))
+                                     first["created"], first.get("render")))
     return ds
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from ._pybullet import pybullet as p
 
-from . import labels
+from . import camera_effects, labels
 from .bodies import create_body
 from .config import GenConfig, split_block
 from .layouts import get_layout
@@ -119,6 +119,9 @@ def build_scene(sim: Sim, cfg: GenConfig, index: int):
             continue
         kept.append((oid, uid, spec, pos, orn, home))
     rgb, seg = sim.render(stage.camera, stage.light, cfg.shadows)
+    # Noise and blur touch the image only, from their own generator: poses, masks and boxes
+    # below come from ``seg`` and are the same with them on or off.
+    rgb = camera_effects.apply(rgb, seed, cfg.camera_noise, cfg.blur)
     ids = labels.object_ids(seg)
     mask = np.zeros(ids.shape, dtype=np.uint8)  # 0 = no object; k + 1 = object "o<k>"
     objects, occluded = [], []
