@@ -139,7 +139,7 @@ def _world_line(cfg) -> str:
     """Which world and catalogue a run draws from, said before the first scene."""
     from .worlds import get_world
     info = get_world(cfg.world).catalogue_info()
-    return f"world {cfg.world}, catalogue {info.get('description') or info['name']}"
+    return f"world {cfg.world}; {info.get('description') or info['name']}"
 
 
 def _instruct_config(**kw):

@@ -104,6 +104,7 @@ def _existing(out: Path, cfg: GenConfig, shard, renderer: str = "tiny") -> dict[
     # The renderer setting may differ (auto vs tiny) as long as the renderer it resolves to does.
     diffs = [k for k, v in old.to_dict().items()
              if k not in ("scenes", "renderer") and v != cfg.to_dict()[k]]
+    diffs.sort(key=lambda k: k != "world")  # a world's other defaults follow from it: name it
     if diffs:
         k = diffs[0]
         raise ConfigError(f"{out} was generated with {k}={old.to_dict()[k]!r}, this run asks "

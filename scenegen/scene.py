@@ -94,12 +94,14 @@ def build_scene(sim: Sim, cfg: GenConfig, index: int):
     world = get_world(cfg.world)
     sample_object = world.sampler()
     stage: Stage = get_layout(cfg.layout, cfg.world)(sim.cid, rng, cfg)
+    pool = world.category_pool(rng, stage.n_objects)
+    kw = {} if pool is None else {"categories": pool}
     surfaces = [(src, s) for src in stage.sources for s in src.surfaces]
     areas = np.array([s.area for _, s in surfaces])
     placed, bodies = [], []
     for k in range(stage.n_objects):
         src, surf = surfaces[int(rng.choice(len(surfaces), p=areas / areas.sum()))]
-        spec = sample_object(rng, max_length=surf.clearance * 0.9)
+        spec = sample_object(rng, max_length=surf.clearance * 0.9, **kw)
         orn = _quat_yaw_tilt(rng)
         pos = _place(spec, surf, orn, placed, rng)
         if pos is None:

@@ -26,6 +26,12 @@ class World:
     room_sources: tuple[int, int]  # furniture pieces per room
     shadows: bool  # default of --shadows
     catalogue: str  # module with sample_object(rng, max_length) and catalogue_info()
+    # Categories a scene draws its objects from, as a share of its object count (None: all
+    # of them).  With 77 categories a target would seldom have kin of its own kind, and an
+    # instruction seldom need more than its noun; a pool of half the count gives most objects
+    # a namesake, as in PFN-PIC's boxes, while the dataset still covers every category.
+    kin_share: float | None = None
+    mesh_weight: float = 1.0  # pool weight of a category with a real mesh model, against 1
 
     def sampler(self) -> Callable:
         return _module(self.catalogue).sample_object
@@ -39,6 +45,21 @@ class World:
                 f"categories", "packages": {}, "category_ids": dict(module.CATEGORY_IDS)}
 
 
+    def category_pool(self, rng, n_objects: int) -> tuple[str, ...] | None:
+        """This scene's categories (drawn from ``rng``), or None to draw from them all (v1:
+        no draw at all, so v1's scenes are unchanged)."""
+        if self.kin_share is None:
+            return None
+        import math
+        table = _module(self.catalogue).world_categories()
+        names = list(table)
+        weights = [self.mesh_weight if any(m.kind == "mesh" for m in table[c].models) else 1.0
+                   for c in names]
+        k = min(len(names), max(2, math.ceil(self.kin_share * n_objects)))
+        p = [w / sum(weights) for w in weights]
+        return tuple(str(c) for c in rng.choice(names, size=k, replace=False, p=p))
+
+
 def _module(name: str):
     import importlib
     return importlib.import_module(name)
@@ -49,10 +70,11 @@ WORLDS: dict[str, World] = {w.name: w for w in [
                 "rooms of 2-5 objects on 5 kinds of furniture",
           room_objects=(2, 5), room_sources=(2, 5), shadows=False,
           catalogue="scenegen.catalogue"),
-    World("v2", "a larger catalogue (textured meshes with fetchlab[assets]), rooms of 5-15 "
+    World("v2", "textured meshes (the LIBERO asset packages with fetchlab[assets], and "
+                "pybullet_data) beside procedural daily objects, rooms of 5-15 "
                 "objects on 9 kinds of furniture, textured floors and walls, varied lights",
           room_objects=(5, 15), room_sources=(2, 5), shadows=False,
-          catalogue="scenegen.catalogue"),
+          catalogue="scenegen.assets.catalogue", kin_share=0.5, mesh_weight=2.0),
 ]}
 
 

@@ -14,7 +14,7 @@ from scenegen.catalogue import PALETTE
 from scenegen.dataset import Dataset, validate_dataset
 from scenegen.language import Frame, InstructConfig, SceneGraph, instructions_for_scene, resolve
 from scenegen.language.frames import resolve_ref
-from scenegen.language.realise import BOX_WORDS, SIZE_WORDS
+from scenegen.language.realise import BOX_WORDS, NOUNS, SIZE_WORDS
 from scenegen.language.stats import tokens
 
 SIZE_TOKENS = {w: size for size, words in SIZE_WORDS.items() for w in words}
@@ -40,9 +40,10 @@ def check_instruction(rec: dict, scene: dict) -> None:
     else:
         assert len(fits) >= 2 and "ambiguous" in rec["tags"]
     # The frame asserts only what is true of the target; a negated colour is one it lacks.
-    assert frame.color in (None, target.color) and frame.size in (None, target.size)
+    # (a two-tone object of world v2 shows two colours: either may be said)
+    assert (frame.color is None or target.shows(frame.color)) and frame.size in (None, target.size)
     assert frame.source in (None, target.source_id) and frame.surface in (None, target.surface_id)
-    assert frame.not_color is None or frame.not_color != target.color
+    assert frame.not_color is None or not target.shows(frame.not_color)
     for ref in frame.landmarks:
         assert len(resolve_ref(ref, graph)) == 1  # landmarks are named unambiguously
     # The text names no colour or size the target lacks (landmarks, a negation and furniture
@@ -50,6 +51,8 @@ def check_instruction(rec: dict, scene: dict) -> None:
     words = tokens(rec["text"])
     allowed_colours = {frame.color, frame.not_color} | {r.color for r in frame.landmarks}
     allowed_colours |= {w for s in scene["sources"] for w in tokens(s["name"])}
+    allowed_colours |= {w for c in [frame.category, *(r.category for r in frame.landmarks)]
+                        for noun in NOUNS[c] for w in noun.split()}  # "orange juice"
     assert {w for w in words if w in PALETTE} <= allowed_colours, rec["text"]
     said_sizes = {SIZE_TOKENS[w] for w in words if w in SIZE_TOKENS}
     assert said_sizes <= {frame.size} | {r.size for r in frame.landmarks}, rec["text"]

@@ -22,7 +22,7 @@ from scenegen.dataset import Dataset, dumps_line, validate_dataset
 from scenegen.language import Frame, InstructConfig, SceneGraph, instructions_for_scene, resolve
 from scenegen.language import instruct, lexicon as lx
 from scenegen.language.frames import resolve_ref
-from scenegen.language.realise import BOX_WORDS, SIZE_WORDS
+from scenegen.language.realise import BOX_WORDS, NOUNS, SIZE_WORDS
 from scenegen.language.stats import tokens
 
 FIXTURE = Path(__file__).parent / "fixtures" / "lang_v1"
@@ -140,8 +140,10 @@ def check_v2(rec: dict, scene: dict) -> None:
     assert rec["annotator"] == "template-v2" and rec["template"].startswith("v2:")
     assert rec["matches"] == sorted(fits) and rec["target_id"] in fits
     assert rec["unique"] == (fits == {rec["target_id"]}) and ("ambiguous" in tags) != rec["unique"]
-    assert frame.color in (None, target["color"]) and frame.size in (None, target["size"])
-    assert frame.source in (None, target["source_id"]) and frame.not_color != target["color"]
+    assert frame.color in (None, *target.get("colors", [target["color"]]))  # two-tone: either
+    assert frame.size in (None, target["size"])
+    assert frame.source in (None, target["source_id"])
+    assert frame.not_color not in target.get("colors", [target["color"]])
     for ref in frame.landmarks:
         assert len(resolve_ref(ref, graph)) == 1
     for tag, said in (("color", frame.color), ("negation", frame.not_color),
@@ -190,10 +192,15 @@ def check_v2(rec: dict, scene: dict) -> None:
             word == f"{frame.color}-and-{lx.ACCENT.get(frame.category)}"
         assert "color_variant" in tags and (not clean or word in text)
     # Colour and size words: only the target's, its landmarks', the distractor's or a source's.
-    allowed = {target["color"], frame.not_color} | {r.color for r in frame.landmarks}
+    allowed = {*target.get("colors", [target["color"]]), frame.not_color}
+    allowed |= {r.color for r in frame.landmarks}
     allowed |= {w for s in scene["sources"] for w in lx.source_words(s)}
+    named = [frame.category, *(r.category for r in frame.landmarks)]
     if "distractor" in mentions:
-        allowed.add(objs[mentions["distractor"]["object_id"]]["color"])
+        d = objs[mentions["distractor"]["object_id"]]
+        allowed |= set(d.get("colors", [d["color"]]))
+        named.append(d["category"])
+    allowed |= {w for c in named for noun in NOUNS[c] for w in noun.split()}  # "orange juice"
     words = [w for t in tokens(text) for w in t.split("-")]
     assert {w for w in words if w in PALETTE} <= allowed, rec["text"]
     said_sizes = {SIZE_TOKENS[w] for w in words if w in SIZE_TOKENS}

@@ -35,7 +35,7 @@ def test_world_v1_is_byte_identical_to_before_worlds(tmp_path, layout):
     assert not changed, f"world v1 output changed: {changed}"
     manifest = json.loads((tmp_path / layout / "dataset.json").read_text())
     assert manifest["config"]["world"] == "v1" and manifest["world"]["name"] == "v1"
-    assert "world v1" in r.stderr
+    assert "world v1; built-in, 19 categories" in r.stderr
 
 
 def test_the_default_world_is_recorded(tmp_path):
@@ -48,7 +48,7 @@ def test_the_default_world_is_recorded(tmp_path):
     record = json.loads((tmp_path / "ds" / "scenes.jsonl").read_text().splitlines()[0])
     assert record["world"] == DEFAULT_WORLD
     assert all(o["colors"] and o["model"] for o in record["objects"])
-    assert f"world {DEFAULT_WORLD}, catalogue" in r.stderr
+    assert f"world {DEFAULT_WORLD}; world {DEFAULT_WORLD} catalogue:" in r.stderr
 
 
 def test_a_manifest_from_before_worlds_resumes_as_v1(tmp_path):
@@ -72,7 +72,8 @@ def test_a_manifest_from_before_worlds_resumes_as_v1(tmp_path):
     r = run_subprocess(*args, cwd=tmp_path)
     assert r.returncode == 2
     assert "world='v1'" in r.stderr and "Traceback" not in r.stderr
-    assert len(r.stderr.strip().splitlines()) <= 2  # the world line, then the error
+    errors = [line for line in r.stderr.splitlines() if line.startswith("scenegen: error:")]
+    assert len(errors) == 1 and "world" in errors[0]
 
 
 def test_config_reads_a_world_and_its_defaults():

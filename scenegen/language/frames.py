@@ -68,7 +68,7 @@ class Frame:
 
 def resolve_ref(ref: Ref, graph: SceneGraph) -> set[str]:
     return {i for i, n in graph.nodes.items()
-            if n.category == ref.category and ref.color in (None, n.color)
+            if n.category == ref.category and (ref.color is None or n.shows(ref.color))
             and ref.size in (None, n.size)}
 
 
@@ -82,9 +82,9 @@ def resolve(frame: Frame, graph: SceneGraph, accept=None) -> set[str]:
     for i, n in graph.nodes.items():
         if (n.category != frame.category) if accept is None else not accept(n):
             continue
-        if frame.color is not None and n.color != frame.color:
+        if frame.color is not None and not n.shows(frame.color):
             continue
-        if frame.not_color is not None and n.color == frame.not_color:
+        if frame.not_color is not None and n.shows(frame.not_color):
             continue
         if frame.size is not None and n.size != frame.size:
             continue

@@ -29,6 +29,12 @@ class Node:
     x: float
     y: float
     radius: float  # half the larger horizontal extent
+    # Every colour the object shows, ``color`` first: two-tone objects of world v2 carry two;
+    # v1's records have one, so for them every colour test below is v1's test.
+    colors: tuple[str, ...] = ()
+
+    def shows(self, color: str) -> bool:
+        return color in (self.colors or (self.color,))
 
 
 class SceneGraph:
@@ -37,7 +43,8 @@ class SceneGraph:
         self.nodes = {o["object_id"]: Node(
             o["object_id"], o["category"], o["color"], o["size"], o["source_id"],
             o.get("surface_id", "inside"), o["position"][0], o["position"][1],
-            max(o.get("extent", [0.05, 0.05])[:2]) / 2) for o in scene["objects"]}
+            max(o.get("extent", [0.05, 0.05])[:2]) / 2, tuple(o.get("colors") or (o["color"],)))
+            for o in scene["objects"]}
         self.sources = {s["source_id"]: s for s in scene["sources"]}
         self.layout = scene["layout"]
 

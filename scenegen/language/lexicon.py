@@ -25,7 +25,35 @@ LYING_RATIO = 0.7  # vertical over the larger horizontal one, for a long object 
 # A noun is listed under every category people would use it for, since its extension decides
 # whether "the green stick" still picks out the target alone.
 _ANY = frozenset()
-SHAPE_NOUNS: dict[str, list[tuple[str, frozenset]]] = {
+
+
+class _ShapeNouns(dict):
+    """World v1's shape nouns as listed; a category only world v2's catalogue holds gets the
+    nouns its catalogue shape words imply (scenegen/assets/categories.toml), each with the
+    geometric adjectives it needs, so that its extension is checked as v1's are."""
+
+    def __missing__(self, category: str) -> list[tuple[str, frozenset]]:
+        try:
+            from ..assets.catalogue import category_table
+            words = category_table().get(category, {}).get("shape", [])
+        except ImportError:
+            words = []
+        nouns = [n for w in words for n in SHAPE_WORD_NOUNS.get(w, [])]
+        self[category] = list(dict.fromkeys(nouns))
+        return self[category]
+
+
+SHAPE_WORD_NOUNS = {  # catalogue shape word -> shape nouns (and what each needs of the object)
+    "box-shaped": [("rectangular thing", _ANY)], "cubic": [("cube", _ANY)],
+    "cylindrical": [("cylinder", _ANY)], "round": [("round thing", _ANY)],
+    "spherical": [("sphere", _ANY), ("round thing", _ANY)],
+    "long": [("stick", frozenset({"long"})), ("bar", frozenset({"long"}))],
+    "thin": [("rod", frozenset({"long", "thin"}))], "flat": [("slab", frozenset({"flat"}))],
+    "bottle-shaped": [("bottle-shaped thing", _ANY)],
+    "with a handle": [("thing with a handle", _ANY)], "squeezy": [("squeezy thing", _ANY)],
+    "studded": [("studded piece", _ANY)], "with wheels": [("thing with wheels", _ANY)],
+}
+SHAPE_NOUNS: dict[str, list[tuple[str, frozenset]]] = _ShapeNouns({
     "mug": [("thing with a handle", _ANY)],
     "duck": [("bath toy", _ANY), ("toy", _ANY)],
     "teddy_bear": [("stuffed toy", _ANY), ("stuffed animal", _ANY), ("fluffy toy", _ANY),
@@ -52,7 +80,7 @@ SHAPE_NOUNS: dict[str, list[tuple[str, frozenset]]] = {
     "tissue_box": [("rectangular thing", _ANY), ("packet", _ANY)],
     "remote": [("studded strip", frozenset({"long"})), ("bar", frozenset({"long"})),
                ("strip", frozenset({"long"})), ("clicker", _ANY), ("rectangular thing", _ANY)],
-}
+})
 GENERIC_NOUN = "thing"  # fits every category; used only with an adjective
 
 # Parts every object of a category has, whatever its colour (accents of random colour are not
@@ -189,7 +217,7 @@ def pose_of(obj: dict) -> str | None:
 def shape_nouns(obj: dict) -> list[str]:
     """The shape nouns of ``obj``'s category whose adjectives it has."""
     adj = shape_adjectives(obj)
-    return [noun for noun, needs in SHAPE_NOUNS.get(obj["category"], []) if needs <= adj]
+    return [noun for noun, needs in SHAPE_NOUNS[obj["category"]] if needs <= adj]
 
 
 def fits_shape(obj: dict, noun: str, adjectives) -> bool:

@@ -92,10 +92,17 @@ def describe(graph: SceneGraph, target: str, rng: np.random.Generator, style: st
 def _extend(graph, frame: Frame, target: str, attr: str, fits: set[str], rng, negation_rate):
     n = graph.nodes[target]
     if attr == "color":
-        others = {graph.nodes[i].color for i in fits - {target}}
-        if len(others) == 1 and n.color not in others and rng.uniform() < negation_rate:
-            return frame.with_(not_color=next(iter(others)))
-        return frame.with_(color=n.color)
+        rivals = [graph.nodes[i] for i in fits - {target}]
+        # "not the red one": a colour every rival shows and the target does not (with one
+        # colour an object, as in world v1: the rivals all share one colour)
+        shared = set.intersection(*(set(r.colors) for r in rivals)) if rivals else set()
+        options = sorted(c for c in shared if not n.shows(c))
+        if options and rng.uniform() < negation_rate:
+            return frame.with_(not_color=options[0] if len(options) == 1
+                               else options[int(rng.integers(len(options)))])
+        # A two-tone target is named by the colour that leaves the fewest rivals.
+        best = min(n.colors, key=lambda c: sum(r.shows(c) for r in rivals))
+        return frame.with_(color=best)
     if attr == "size":
         return frame.with_(size=n.size)
     if attr == "source":
@@ -114,12 +121,17 @@ def _extend(graph, frame: Frame, target: str, attr: str, fits: set[str], rng, ne
     raise ValueError(attr)
 
 
+def any_colour(n, rng) -> str:
+    """One colour the object shows; a draw only for two-tone objects (v1 draws none)."""
+    return n.colors[int(rng.integers(len(n.colors)))] if len(n.colors) > 1 else n.color
+
+
 def _overspecify(graph: SceneGraph, frame: Frame, target: str, rng) -> Frame:
     """Add true attributes the frame did not need: each stays true of the target, so a unique
     frame stays unique."""
     n = graph.nodes[target]
     if frame.color is None and frame.not_color is None and rng.uniform() < 0.6:
-        frame = frame.with_(color=n.color)
+        frame = frame.with_(color=any_colour(n, rng))
     if frame.source is None and rng.uniform() < 0.7:
         frame = frame.with_(source=n.source_id)
     if frame.size is None and rng.uniform() < 0.25:
@@ -157,7 +169,7 @@ def people_overspecify(graph: SceneGraph, frame: Frame, target: str, rng, style:
         return style != "ambiguous" or len(resolve(f, graph)) >= 2
 
     if frame.color is None and frame.not_color is None and rng.uniform() < 0.7:
-        f = frame.with_(color=n.color)
+        f = frame.with_(color=any_colour(n, rng))
         frame = f if keep(f) else frame
     if frame.source is None and rng.uniform() < 0.8:
         f = frame.with_(source=n.source_id)
