@@ -119,41 +119,18 @@ def regions(record: dict, rgb: np.ndarray, mask: np.ndarray) -> dict:
     return out
 
 
-# A proposal for a v2 boxes look, measured here only (``--proposal``; the layout is unchanged):
-# dark carpet floors; box walls and paper liners as PFN-PIC's warm light shows them (TinyRenderer
-# tints only the diffuse and specular light, so the warmth goes into the colours too); a warm light.
-PROPOSAL = {
-    "FLOORS": [(0.17, 0.14, 0.13), (0.2, 0.16, 0.15), (0.14, 0.13, 0.14), (0.24, 0.2, 0.18)],
-    "BOX_COLOURS": [(0.85, 0.8, 0.7), (0.8, 0.76, 0.68)],
-    "LINERS": [(0.96, 0.85, 0.64), (0.94, 0.84, 0.66)],
-    "LIGHT_TINT": (1.0, 0.87, 0.66),  # times uniform(0.97, 1) a channel
-}
-
-
 def generated(world: str, n: int, seed: int, width: int, height: int, noise: float,
-              blur: float, proposal: bool = False) -> list[tuple[dict, np.ndarray, np.ndarray]]:
+              blur: float) -> list[tuple[dict, np.ndarray, np.ndarray]]:
     from scenegen import scene
     from scenegen.config import GenConfig
-    from scenegen.layouts import boxes
     from scenegen.sim import Sim
     cfg = GenConfig(scenes=n, layout="boxes", world=world, seed=seed, width=width,
                     height=height, renderer="tiny", camera_noise=noise, blur=blur)
-    saved = {k: getattr(boxes, k) for k in ("FLOORS", "BOX_COLOURS", "LINERS", "sample_light")}
-    if proposal:
-        def warm_light(rng):
-            light = saved["sample_light"](rng)
-            tint = np.array(PROPOSAL["LIGHT_TINT"]) * rng.uniform(0.97, 1.0, 3)
-            return {**light, "color": [round(float(v), 6) for v in tint]}
-        for k in ("FLOORS", "BOX_COLOURS", "LINERS"):
-            setattr(boxes, k, PROPOSAL[k])
-        boxes.sample_light = warm_light
     sim = Sim("tiny")
     try:
         return [scene.build_scene(sim, cfg, i) for i in range(n)]
     finally:
         sim.close()
-        for k, v in saved.items():
-            setattr(boxes, k, v)
 
 
 def _average(rows: list[dict]) -> dict:
@@ -184,8 +161,6 @@ def main() -> int:
     ap.add_argument("--camera-noise", type=float, default=0.0, dest="camera_noise",
                     help="camera_noise of the generated scenes (default 0)")
     ap.add_argument("--blur", type=float, default=0.0, help="blur of the generated scenes (default 0)")
-    ap.add_argument("--proposal", action="store_true",
-                    help="also measure v2 boxes with the PROPOSAL constants (layout unchanged)")
     ap.add_argument("--save", type=Path, help="also write the generated images to this folder")
     ap.add_argument("--out", type=Path, help="also write the table to this file")
     args = ap.parse_args()
@@ -198,12 +173,10 @@ def main() -> int:
     columns["PFN-PIC"]["histogram distance"] = 0.0
     region_cols = {}
     pooled = {}
-    runs = [(w, w, False) for w in args.worlds]
-    if args.proposal:
-        runs.append(("v2", "proposal", True))
-    for world, label, proposal in runs:
+    for world in args.worlds:
+        label = world
         scenes = generated(world, args.scenes, args.seed, args.width, args.height,
-                           args.camera_noise, args.blur, proposal)
+                           args.camera_noise, args.blur)
         rows, regs, hists = [], [], []
         for record, rgb, mask in scenes:
             all_px = np.ones(rgb.shape[:2], bool)
@@ -216,7 +189,7 @@ def main() -> int:
             if args.save:
                 args.save.mkdir(parents=True, exist_ok=True)
                 Image.fromarray(rgb).save(args.save / f"{label}-{record['scene_id']}.png")
-        name = f"{label} boxes" if not proposal else "v2 proposal"
+        name = f"{label} boxes"
         columns[name] = _average(rows)
         region_cols[name] = _average(regs)
         pooled[label] = np.mean(hists, axis=0)

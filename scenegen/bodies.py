@@ -100,3 +100,16 @@ def _weight(part: Part) -> float:
 
 def box_part(half, rgba, offset=(0.0, 0.0, 0.0)) -> Part:
     return Part("box", tuple(float(h) for h in half), tuple(rgba), tuple(float(o) for o in offset))
+
+
+def textured_plane(cid: int, size, position, orientation, texture: str, rgba) -> int:
+    """A visual-only plane (no collision) facing its +z, carrying a texture tile of
+    scenegen/textures.py repeated every UNIT metres and tinted by ``rgba``."""
+    from . import textures
+    mesh = textures.plane_mesh(float(size[0]), float(size[1]), textures.UNIT[texture])
+    vis = p.createVisualShape(p.GEOM_MESH, fileName=mesh, rgbaColor=list(rgba),
+                              physicsClientId=cid)
+    uid = p.createMultiBody(0, -1, vis, list(position), list(orientation), physicsClientId=cid)
+    tex = p.loadTexture(textures.texture_path(texture), physicsClientId=cid)
+    p.changeVisualShape(uid, -1, textureUniqueId=tex, physicsClientId=cid)
+    return uid

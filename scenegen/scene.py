@@ -101,7 +101,10 @@ def build_scene(sim: Sim, cfg: GenConfig, index: int):
     placed, bodies = [], []
     for k in range(stage.n_objects):
         src, surf = surfaces[int(rng.choice(len(surfaces), p=areas / areas.sum()))]
-        spec = sample_object(rng, max_length=surf.clearance * 0.9, **kw)
+        cap = surf.clearance * 0.9
+        if stage.max_object_length is not None:
+            cap = min(cap, stage.max_object_length)
+        spec = sample_object(rng, max_length=cap, **kw)
         orn = _quat_yaw_tilt(rng)
         pos = _place(spec, surf, orn, placed, rng)
         if pos is None:

@@ -121,6 +121,9 @@ def sample_object(rng: np.random.Generator, max_length: float | None = None,
     """One object of world v2, every draw from ``rng`` (see the module docstring for the order)."""
     table = world_categories()
     names = categories or tuple(table)
+    if max_length is not None:  # a category that cannot fit is not drawn, rather than squeezed
+        fitting = tuple(c for c in names if table[c].length[0] <= max_length)
+        names = fitting or (min(names, key=lambda c: table[c].length[0]),)
     cat = table[str(rng.choice(names))]
     model = cat.models[int(rng.integers(len(cat.models)))]
     hi = cat.length[1] if max_length is None else min(cat.length[1], max_length)

@@ -58,6 +58,7 @@ class Stage:
     n_objects: int
     light: dict
     scenery: dict = field(default_factory=dict)  # floor / wall colours, for the record
+    max_object_length: float | None = None  # a cap on objects' length besides clearance
 
 
 def sample_light(rng: np.random.Generator) -> dict:

@@ -1,9 +1,12 @@
 """PFN-PIC-like top view: four open boxes in a 2x2 grid; objects are dropped into them."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Callable
+
 import numpy as np
 
-from ..bodies import box_part, create_body
+from ..bodies import box_part, create_body, textured_plane
 from ..camera import CameraSpec
 from . import register
 from .base import Source, Stage, Surface, jitter_colour, sample_light
@@ -34,13 +37,34 @@ def _box_parts(rgba, liner):
     ]
 
 
+@dataclass(frozen=True)
+class Look:
+    """The colours of a boxes stage and its light: what a later world may change."""
+
+    floors: list
+    box_colours: list
+    liners: list
+    light: Callable  # rng -> the light record
+    floor_texture: str | None = None  # None: a flat floor (world v1)
+
+
+V1_LOOK = Look(FLOORS, BOX_COLOURS, LINERS, sample_light)
+
+
 @register("boxes")
 def build(cid: int, rng: np.random.Generator, cfg) -> Stage:
-    floor_rgb = FLOORS[int(rng.integers(len(FLOORS)))]
+    return build_stage(cid, rng, cfg, V1_LOOK)
+
+
+def build_stage(cid: int, rng: np.random.Generator, cfg, look: Look) -> Stage:
+    floor_rgb = look.floors[int(rng.integers(len(look.floors)))]
     floor = jitter_colour(rng, floor_rgb, 0.04)
     create_body(cid, [box_part((1.5, 1.5, 0.01), floor, (0, 0, -0.01))], 0.0, (0, 0, 0))
-    box_rgba = jitter_colour(rng, BOX_COLOURS[int(rng.integers(len(BOX_COLOURS)))], 0.03)
-    liner = jitter_colour(rng, LINERS[int(rng.integers(len(LINERS)))], 0.02)
+    if look.floor_texture is not None:  # drawn over the flat floor, which catches what falls
+        textured_plane(cid, (1.6, 1.3), (0, 0, 0.0005), (0, 0, 0, 1), look.floor_texture, floor)
+    box_rgba = jitter_colour(rng, look.box_colours[int(rng.integers(len(look.box_colours)))],
+                             0.03)
+    liner = jitter_colour(rng, look.liners[int(rng.integers(len(look.liners)))], 0.02)
     dx = INNER[0] / 2 + WALL + GAP / 2
     dy = INNER[1] / 2 + WALL + GAP / 2
     sources = []
@@ -60,6 +84,6 @@ def build(cid: int, rng: np.random.Generator, cfg) -> Stage:
                         (float(np.sin(yaw)), float(np.cos(yaw)), 0.0),
                         float(26.0 + rng.uniform(-0.5, 0.5)), cfg.width, cfg.height)
     n = int(rng.integers(cfg.box_objects[0], cfg.box_objects[1] + 1))
-    return Stage("boxes", camera, sources, n, sample_light(rng),
+    return Stage("boxes", camera, sources, n, look.light(rng),
                  {"floor_rgb": [round(c, 4) for c in floor[:3]],
                   "box_rgb": [round(c, 4) for c in box_rgba[:3]]})

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..bodies import box_part, create_body
+from ..bodies import box_part, create_body, textured_plane
 from ..camera import CameraSpec
 from .. import textures
 from . import register
@@ -143,18 +143,6 @@ def _textured(cid, parts, texture: str, position=(0.0, 0.0, 0.0)) -> int:
     return uid
 
 
-def _plane(cid, size, position, orientation, texture: str, rgba) -> int:
-    """A visual-only plane (no collision) carrying a texture tile repeated every UNIT metres."""
-    from .._pybullet import pybullet as p
-    mesh = textures.plane_mesh(float(size[0]), float(size[1]), textures.UNIT[texture])
-    vis = p.createVisualShape(p.GEOM_MESH, fileName=mesh, rgbaColor=list(rgba),
-                              physicsClientId=cid)
-    uid = p.createMultiBody(0, -1, vis, list(position), list(orientation), physicsClientId=cid)
-    tex = p.loadTexture(textures.texture_path(texture), physicsClientId=cid)
-    p.changeVisualShape(uid, -1, textureUniqueId=tex, physicsClientId=cid)
-    return uid
-
-
 def _side_wall(side: float):
     """The plane's +z normal turned to face the room's middle, its x along the room's depth."""
     from .._pybullet import pybullet as p
@@ -173,9 +161,9 @@ def build(cid: int, rng: np.random.Generator, cfg) -> Stage:
     side = float(rng.choice([-1.0, 1.0]))
     # A floor that catches what falls, under textured planes as large as the camera sees.
     create_body(cid, [box_part((3.0, 3.0, 0.01), floor, (0, 0, -0.011))], 0.0, (0, 0, 0))
-    _plane(cid, (3.4, 2.6), (0, 0.5, 0.0), (0, 0, 0, 1), floor_tex, floor)
-    _plane(cid, (3.4, 2.0), (0, back_y, 1.0), (0.7071068, 0, 0, 0.7071068), wall_tex, wall)
-    _plane(cid, (2.6, 2.0), (side * 1.6, 0.5, 1.0), _side_wall(side), wall_tex, wall)
+    textured_plane(cid, (3.4, 2.6), (0, 0.5, 0.0), (0, 0, 0, 1), floor_tex, floor)
+    textured_plane(cid, (3.4, 2.0), (0, back_y, 1.0), (0.7071068, 0, 0, 0.7071068), wall_tex, wall)
+    textured_plane(cid, (2.6, 2.0), (side * 1.6, 0.5, 1.0), _side_wall(side), wall_tex, wall)
     n = int(rng.integers(cfg.room_sources[0], cfg.room_sources[1] + 1))
     pieces = _pick_pieces(rng, n)
     widths = np.array([rng.uniform(*WIDTH[k]) for k, _ in pieces])
