@@ -81,7 +81,7 @@ def generate_parser() -> argparse.ArgumentParser:
     ap.add_argument("--settle-max-steps", type=int, dest="settle_max_steps",
                     help=f"cap on physics steps while settling (default {d.settle_max_steps})")
     ap.add_argument("--shadows", action=argparse.BooleanOptionalAction,
-                    help="render shadows, about +70%% render time (default: the world's, "
+                    help="render shadows, about 2x the render time (default: the world's, "
                          + _per_world("shadows") + ")")
     ap.add_argument("--renderer", metavar="{auto,tiny,egl}",
                     help="auto: EGL where a GPU renders it (checked first), else TinyRenderer; "

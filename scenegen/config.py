@@ -36,7 +36,7 @@ class GenConfig:
     splits: tuple[float, float, float] = (0.8, 0.1, 0.1)  # train/val/test
     settle_max_steps: int = 480  # cap: settling was measured at 384-1200 steps to full rest
     settle_speed: float = 5e-3  # m/s; below this every object counts as at rest
-    shadows: bool | None = None  # None: the world's default; +70 % render time with TinyRenderer
+    shadows: bool | None = None  # None: the world's default; about 2x the render time (docs/rendering.md)
     world: str = DEFAULT_WORLD  # what scenes hold (scenegen/worlds.py); v1 is the world before v2
     # auto: EGL where a GPU renders it (checked in a child process), else TinyRenderer, the
     # reference; renders differ between the two, so byte identity holds per renderer.
