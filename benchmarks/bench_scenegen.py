@@ -26,6 +26,7 @@ import numpy as np
 
 from scenegen import bodies, scene, sim as sim_mod
 from scenegen.config import GenConfig, RunOptions
+from scenegen.worlds import DEFAULT_WORLD, WORLDS
 from scenegen.generate import generate, png_bytes
 from scenegen._pybullet import pybullet as p
 
@@ -96,9 +97,10 @@ def rss_mb() -> float:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-def memory_growth(n: int) -> tuple[float, float, float]:
+def memory_growth(n: int, world: str) -> tuple[float, float, float]:
     """RSS after 20 warm-up scenes and after n, for a worker's loop (scene + PNG encoding)."""
-    cfg = GenConfig(scenes=n, width=320, height=240, box_objects=(5, 20), layout="mixed")
+    cfg = GenConfig(scenes=n, width=320, height=240, box_objects=(5, 20), layout="mixed",
+                    world=world)
     s = sim_mod.Sim()
     base = None
     for i in range(n):
@@ -119,12 +121,15 @@ def main() -> int:
     ap.add_argument("--scenes", type=int, help="scenes per throughput run (default 40)")
     ap.add_argument("--memory-scenes", type=int, help="scenes in the memory run (default 1000)")
     ap.add_argument("--skip-main-job", action="store_true", help="skip `scenegen --scenes 300`")
+    ap.add_argument("--world", default=DEFAULT_WORLD, choices=list(WORLDS),
+                    help=f"the world of every run (default {DEFAULT_WORLD}, scenegen's)")
     args = ap.parse_args()
     n = args.scenes or (12 if args.quick else 40)
     n_mem = args.memory_scenes or (200 if args.quick else 1000)
-    cfg = GenConfig(scenes=n, layout="boxes", width=640, height=480, box_objects=(30, 30))
-    print(f"scenegen benchmark: {n} scenes, boxes layout, 640x480, 30 objects, "
-          f"{os.cpu_count()} cores\n")
+    cfg = GenConfig(scenes=n, layout="boxes", width=640, height=480, box_objects=(30, 30),
+                    world=args.world)
+    print(f"scenegen benchmark: world {args.world}, {n} scenes, boxes layout, 640x480, "
+          f"30 objects, {os.cpu_count()} cores\n")
 
     logs = record_calls(cfg, n)
     steps = [sum(1 for c in log if c[0] == "stepSimulation") for log in logs]
@@ -140,23 +145,23 @@ def main() -> int:
     print(f"{'run':<42}{'seconds':>9}{'scenes/s':>10}  comparison")
     for name, secs, rate, cmp in rows:
         print(f"{name:<42}{secs:>9.2f}{rate:>10.2f}  {cmp}")
-    checks = [("scenegen reaches >= 0.8 of raw throughput", one / raw >= 0.8, f"{one / raw:.2f}"),
-              ("2 workers >= 1.8 x 1 worker", two / one >= 1.8, f"{two / one:.2f}")]
+    checks = [("scenegen reaches >= 0.9 of raw throughput", one / raw >= 0.9, f"{one / raw:.2f}"),
+              ("2 workers >= 1.9 x 1 worker", two / one >= 1.9, f"{two / one:.2f}")]
 
     if not args.skip_main_job:
         out = Path(tempfile.mkdtemp(prefix="bench-main-"))
         exe = Path(sys.executable).with_name("scenegen")
         t = time.perf_counter()
-        r = subprocess.run([str(exe), "--scenes", "300", "--out", str(out / "dataset"), "--quiet"],
-                           capture_output=True, text=True)
+        r = subprocess.run([str(exe), "--scenes", "300", "--out", str(out / "dataset"), "--quiet",
+                            "--world", args.world], capture_output=True, text=True)
         main_s = time.perf_counter() - t
         shutil.rmtree(out)
         print(f"\n`scenegen --scenes 300` (defaults, all cores): {main_s:.1f} s "
               f"({300 / main_s:.2f} scenes/s); {r.stdout.strip()}")
-        checks.append(("`scenegen --scenes 300` <= 240 s", r.returncode == 0 and main_s <= 240,
+        checks.append(("`scenegen --scenes 300` <= 120 s", r.returncode == 0 and main_s <= 120,
                        f"{main_s:.0f} s"))
 
-    base, end, growth = memory_growth(n_mem)
+    base, end, growth = memory_growth(n_mem, args.world)
     print(f"\nresident memory over {n_mem} scenes (mixed, 320x240): {base:.0f} MB after 20, "
           f"{end:.0f} MB at the end, growth {growth:+.1f} MB; peak "
           f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")

@@ -113,3 +113,14 @@ def textured_plane(cid: int, size, position, orientation, texture: str, rgba) ->
     tex = p.loadTexture(textures.texture_path(texture), physicsClientId=cid)
     p.changeVisualShape(uid, -1, textureUniqueId=tex, physicsClientId=cid)
     return uid
+
+
+def textured_body(cid: int, parts: list[Part], texture: str, position) -> int:
+    """A static body whose every part carries a texture of scenegen/textures.py, tinted by the
+    part's colour (a box maps part of the image onto each face: fine for wood grain)."""
+    from . import textures
+    uid = create_body(cid, parts, 0.0, position)
+    tex = p.loadTexture(textures.texture_path(texture), physicsClientId=cid)
+    for link in range(-1, len(parts) - 1):
+        p.changeVisualShape(uid, link, textureUniqueId=tex, physicsClientId=cid)
+    return uid

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..bodies import box_part, create_body, textured_plane
+from ..bodies import box_part, create_body, textured_body, textured_plane
 from ..camera import CameraSpec
 from .. import textures
 from . import register
@@ -133,20 +133,16 @@ def sample_light_v2(rng: np.random.Generator) -> dict:
             "specular": round(float(rng.uniform(0.0, 0.2)), 6), "tint": tint_name}
 
 
-def _textured(cid, parts, texture: str, position=(0.0, 0.0, 0.0)) -> int:
-    """A static body whose every part carries ``texture``, tinted by the part's colour."""
-    from .._pybullet import pybullet as p
-    uid = create_body(cid, parts, 0.0, position)
-    tex = p.loadTexture(textures.texture_path(texture), physicsClientId=cid)
-    for link in range(-1, len(parts) - 1):
-        p.changeVisualShape(uid, link, textureUniqueId=tex, physicsClientId=cid)
-    return uid
-
-
 def _side_wall(side: float):
-    """The plane's +z normal turned to face the room's middle, its x along the room's depth."""
-    from .._pybullet import pybullet as p
-    return p.getQuaternionFromEuler([np.pi / 2, 0, -side * np.pi / 2])
+    """The plane's +z normal turned to face the room's middle, its x along the room's depth:
+    a quarter turn about x, then a quarter turn about z (towards -x for the right wall)."""
+    qx = np.array([np.sin(np.pi / 4), 0.0, 0.0, np.cos(np.pi / 4)])
+    half = -side * np.pi / 4
+    qz = np.array([0.0, 0.0, np.sin(half), np.cos(half)])
+    x1, y1, z1, w1 = qz
+    x2, y2, z2, w2 = qx
+    return (w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2)
 
 
 @register("room", world="v2")
@@ -180,7 +176,7 @@ def build(cid: int, rng: np.random.Generator, cfg) -> Stage:
         rgba = jitter_colour(rng, MATERIALS[material], 0.04)
         parts, surfs, extra = BUILDERS[kind](rng, float(w), d, rgba)
         if material == "wooden":
-            _textured(cid, parts, "wood grain", (cx, cy, 0.0))
+            textured_body(cid, parts, "wood grain", (cx, cy, 0.0))
         else:
             create_body(cid, parts, 0.0, (cx, cy, 0.0))
         inset = 0.035 if kind != "shelf" else 0.03
