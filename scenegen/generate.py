@@ -141,6 +141,15 @@ def rendered_with(manifest: dict) -> str:
     return (manifest.get("render") or {}).get("renderer", "tiny")
 
 
+def _remove_stale_temporaries(out: Path) -> None:
+    """Half-written files a killed run left (atomic writes go through ``.<name>.<random>.tmp``);
+    the files they were to replace are remade or kept whole, so they hold nothing of value."""
+    for folder in (out, out / "images", out / "masks", out / "previews"):
+        if folder.is_dir():
+            for tmp in folder.glob(".*.tmp"):
+                tmp.unlink(missing_ok=True)
+
+
 def _shard_text(shard) -> str:
     return "none" if shard is None else f"{shard[0]}/{shard[1]}"
 
@@ -190,6 +199,7 @@ def generate(cfg: GenConfig, opts: RunOptions, progress: bool = True,
     start = time.perf_counter()
     render = render or choose_renderer(cfg.renderer, cfg.world)
     existing = _existing(out, cfg, opts.shard, render.renderer)
+    _remove_stale_temporaries(out)
     if announce is not None:
         announce(render)
     (out / "images").mkdir(parents=True, exist_ok=True)

@@ -7,7 +7,6 @@ import numpy as np
 from pycocotools import mask as mask_utils
 from pycocotools.coco import COCO
 
-from scenegen.catalogue import CATEGORY_IDS
 from scenegen.dataset import Dataset
 
 
@@ -19,7 +18,10 @@ def test_export_loads_in_pycocotools(cli, full_size_dataset, tmp_path):
     scenes = Dataset(full_size_dataset).scenes()
     assert len(coco.getImgIds()) == len(scenes)
     assert len(coco.getAnnIds()) == sum(len(s["objects"]) for s in scenes)
-    assert min(coco.getCatIds()) >= 1 and len(coco.getCatIds()) == len(CATEGORY_IDS)
+    # the ids of the dataset's own world (v2's catalogue has more categories than v1's 19)
+    ids = Dataset(full_size_dataset).manifest["vocabularies"]["category_ids"]
+    assert min(coco.getCatIds()) >= 1 and len(coco.getCatIds()) == len(ids)
+    assert {c["name"]: c["id"] for c in coco.loadCats(coco.getCatIds())} == ids
     by_file = {s["image"]: s for s in scenes}
     for img in coco.loadImgs(coco.getImgIds()):
         scene = by_file[img["file_name"]]

@@ -190,3 +190,17 @@ def test_a_scene_that_crashes_names_itself_and_keeps_the_rest(cli, tmp_path, mon
     r = cli("--scenes", 6, "--out", out, "--workers", 1, *SMALL)
     assert r.code == 0 and "made 3" in r.out
     assert validate_dataset(out) == []
+
+
+def test_resume_removes_what_a_killed_write_left(cli, tmp_path):
+    # A SIGKILL during an atomic write leaves its temporary file; a kill's timing decides
+    # whether one exists, so one is planted here where a killed run would leave it.
+    out = tmp_path / "d"
+    assert cli("--scenes", 2, "--out", out, "--workers", 1, *SMALL).code == 0
+    stale = [out / "masks" / ".s000002.png.k1ll3d.tmp", out / "images" / ".s000002.png.x.tmp",
+             out / ".scenes.jsonl.y.tmp"]
+    for path in stale:
+        path.write_bytes(b"half a file")
+    assert cli("--scenes", 3, "--out", out, "--workers", 1, *SMALL).code == 0
+    assert not list(out.rglob(".*.tmp"))
+    assert validate_dataset(out) == []

@@ -65,17 +65,19 @@ def test_box_layout_sources_and_camera(sim):
     assert len(record["objects"]) >= 6
 
 
-def test_room_layout_furniture(sim):
+@pytest.mark.parametrize("world", ["v1", "v2"])
+def test_room_layout_furniture(sim, world):
     kinds, names = set(), set()
     for i in range(12):
-        record, _, _ = build_scene(sim, GenConfig(layout="room", width=200, height=150), i)
+        record, _, _ = build_scene(sim, GenConfig(layout="room", width=200, height=150,
+                                                  world=world), i)
         assert 2 <= len(record["sources"]) <= 5
         scene_names = [s["name"] for s in record["sources"]]
         assert len(set(scene_names)) == len(scene_names)
         for s in record["sources"]:
             kinds.add(s["kind"])
             names.add(s["name"])
-            assert s["name"].split()[0] == s["material"] and s["surfaces"]
+            assert s["name"] == f"{s['material']} {s['kind']}" and s["surfaces"]
         for obj in record["objects"]:
             assert obj["surface_id"] in {x["surface_id"] for s in record["sources"]
                                          if s["source_id"] == obj["source_id"]
@@ -85,7 +87,10 @@ def test_room_layout_furniture(sim):
                 rows = [x["name"] for x in s["surfaces"]]
                 assert len(rows) >= 2 and all(r.endswith("row") for r in rows)
                 assert [x["height"] for x in s["surfaces"]] == sorted(x["height"] for x in s["surfaces"])
-    assert {"table", "shelf", "wagon", "cabinet"} <= kinds
+    if world == "v1":
+        assert {"table", "shelf", "wagon", "cabinet"} <= kinds
+    else:  # v2 adds a sofa, a counter, a desk and a sideboard
+        assert len(kinds) >= 6 and kinds & {"sofa", "counter", "desk", "sideboard"}
     assert len(names) >= 8
 
 
@@ -94,10 +99,12 @@ def test_mixed_draws_both_layouts(small_dataset):
     assert layouts == {"boxes", "room"}
 
 
-def test_room_candidates_per_image_default_is_a_few(sim):
-    counts = [len(build_scene(sim, GenConfig(layout="room", width=160, height=120), i)[0]["objects"])
-              for i in range(20)]
-    assert 2.0 <= np.mean(counts) <= 5.0
+@pytest.mark.parametrize("world, lo, hi", [("v1", 2.0, 5.0), ("v2", 4.0, 12.0)])
+def test_room_candidates_per_image_default_is_a_few(sim, world, lo, hi):
+    # v1: a few, like WRS-PV's 3.4 an image; v2's rooms are cluttered (5-15 objects asked for)
+    counts = [len(build_scene(sim, GenConfig(layout="room", width=160, height=120, world=world),
+                              i)[0]["objects"]) for i in range(20)]
+    assert lo <= np.mean(counts) <= hi
 
 
 def test_catalogue_has_15_categories_each_buildable(sim):
