@@ -114,3 +114,26 @@ def test_texture_files_are_written_once_and_atomically(tmp_path, monkeypatch):
     finally:
         textures.texture_path.cache_clear()
         textures.plane_mesh.cache_clear()
+
+
+def test_every_surface_has_room_even_on_squeezed_pieces(sim):
+    # Five wide pieces are squeezed to fit the view; their insets once left a sofa's seat a
+    # negative width, and the scene's surface draw failed.
+    cfg = GenConfig(layout="room", world="v2", room_sources=(5, 5), width=160, height=120)
+    from scenegen.layouts import get_layout
+    from scenegen.scene import scene_seed
+    for i in range(60):
+        sim.reset()
+        stage = get_layout("room", "v2")(sim.cid, np.random.default_rng(scene_seed(0, i)), cfg)
+        for src in stage.sources:
+            for surf in src.surfaces:
+                assert min(surf.half) > 0.02, (i, src.name, surf.name, surf.half)
+
+
+@pytest.mark.parametrize("width", [0.2, 0.3, 0.7])
+def test_a_narrow_sofa_keeps_a_seat(width):
+    for seed in range(20):
+        _, surfaces, extra = room_v2._sofa(np.random.default_rng(seed), width, 0.5,
+                                           (0.5, 0.5, 0.5, 1.0))
+        ix, iy = extra["inset"]
+        assert width / 2 - ix > 0.02 and 0.25 - iy > 0.02

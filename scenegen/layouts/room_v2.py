@@ -36,13 +36,14 @@ DEPTH = {"bed": (0.6, 0.8), "sofa": (0.45, 0.6), "counter": (0.4, 0.5)}
 WEIGHTS = {"table": 1.0, "shelf": 1.2, "wagon": 0.7, "cabinet": 0.8, "bed": 0.4, "sofa": 0.7,
            "counter": 0.9, "desk": 0.9, "sideboard": 0.9}
 ONE_ONLY = ("bed", "sofa")  # a room corner has at most one of each
+MIN_HALF = 0.005  # metres: the smallest half extent a surface keeps
 LIGHT_TINTS = {"warm": (1.0, 0.86, 0.7), "neutral": (1.0, 0.97, 0.92), "cool": (0.85, 0.92, 1.0)}
 
 
 def _sofa(rng, w, d, rgba):
     seat = rng.uniform(0.38, 0.45)
     cushion = jitter_colour(rng, rgba[:3], 0.05)
-    arm = rng.uniform(0.08, 0.12)
+    arm = min(rng.uniform(0.08, 0.12), 0.15 * w)  # a sofa squeezed to fit keeps a seat
     parts = [box_part((w / 2, d / 2, (seat - 0.08) / 2), rgba, (0, 0, (seat - 0.08) / 2)),
              box_part((w / 2 - arm, d / 2 - 0.1, 0.04), cushion, (0, -0.05, seat - 0.04)),
              box_part((w / 2, 0.1, 0.22), rgba, (0, d / 2 - 0.1, seat + 0.18))]
@@ -182,8 +183,11 @@ def build(cid: int, rng: np.random.Generator, cfg) -> Stage:
         inset = 0.035 if kind != "shelf" else 0.03
         ix, iy = extra.pop("inset", (inset, inset))
         sy = cy + extra.pop("shift_y", 0.0)
-        surfaces = [Surface(sid, name, (cx, sy), (float(w) / 2 - ix, d / 2 - iy), float(z),
-                            float(clear), front) for sid, name, z, clear, front in surfs]
+        # Pieces squeezed to fit the view can be narrower than their insets: a surface keeps
+        # at least MIN_HALF, where nothing fits and placement skips it, never a negative area.
+        half = (max(MIN_HALF, float(w) / 2 - ix), max(MIN_HALF, d / 2 - iy))
+        surfaces = [Surface(sid, name, (cx, sy), half, float(z), float(clear), front)
+                    for sid, name, z, clear, front in surfs]
         sources.append(Source(f"{kind}{sum(k == kind for k, _ in pieces[:i])}",
                               f"{material} {kind}", kind, surfaces,
                               {"material": material, "width": round(float(w), 4), **extra},
