@@ -78,6 +78,10 @@ def test_halo_zoom_too_small_note_and_undo(server, browser):  # noqa: F811
     page.fill("#text", "Bring me the tiny object at the back of that box")
     page.keyboard.press("Control+Enter")
     expect(page.locator("#progress")).to_have_text("2 of 4")
+    # The next task's arrival clears the form: write the note once it is there.
+    page.wait_for_function("f => { const s = document.querySelector('#scene');"
+                           " return s && s.dataset.ready && s.dataset.ready !== f; }",
+                           arg=str(first))
     page.fill("#skip-note", "which of the two?")
     page.click("#skip")  # one for the admin's review queue
     expect(page.locator("#progress")).to_have_text("3 of 4")

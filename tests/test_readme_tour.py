@@ -11,6 +11,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -159,6 +160,9 @@ def test_the_readme_tour_runs_end_to_end(tmp_path):
                                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
             try:
                 printed = server.stdout.readline()
+                # Keep reading what it prints after that line: a full pipe would block the
+                # server's writes, and with them its Ctrl+C below.
+                threading.Thread(target=server.stdout.read, daemon=True).start()
                 check_printed(title, printed.replace(f":{port}/", ":8000/"), expected)
                 base = f"http://127.0.0.1:{port}"
                 for _ in range(100):
