@@ -49,6 +49,11 @@ def cmd_serve(args) -> int:
         raise ValueError(f"cannot listen on {args.host}:{args.port}: {e.strerror or e}") from None
     print(f"annotate: serving {args.dataset} on http://{args.host}:{args.port}/ "
           f"(database {app.config['DATABASE']})", flush=True)
+    # Ctrl+C stops the server whatever its parent left it: a SIGINT that a launcher ignored or
+    # blocked (both are inherited across exec) is taken back before serving.
+    import signal
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     try:
         server.run()
     except KeyboardInterrupt:

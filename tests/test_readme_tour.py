@@ -162,7 +162,8 @@ def test_the_readme_tour_runs_end_to_end(tmp_path):
                 printed = server.stdout.readline()
                 # Keep reading what it prints after that line: a full pipe would block the
                 # server's writes, and with them its Ctrl+C below.
-                threading.Thread(target=server.stdout.read, daemon=True).start()
+                tail: list[str] = []
+                threading.Thread(target=lambda: tail.extend(server.stdout), daemon=True).start()
                 check_printed(title, printed.replace(f":{port}/", ":8000/"), expected)
                 base = f"http://127.0.0.1:{port}"
                 for _ in range(100):
@@ -174,7 +175,12 @@ def test_the_readme_tour_runs_end_to_end(tmp_path):
                 browser_steps(base, codes, tmp_path / "data" / "tour")
             finally:
                 server.send_signal(signal.SIGINT)  # Ctrl+C, as the README says
-                assert server.wait(timeout=20) is not None
+                try:
+                    server.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    server.kill()
+                    pytest.fail("annotate serve did not stop on Ctrl+C within 20 s; it printed:\n"
+                                + "".join(tail[-30:]))
             continue
         printed = shell(command, tmp_path, env).stdout
         ARTIFACTS.mkdir(exist_ok=True)  # what each step printed, to bring the README's up to date
