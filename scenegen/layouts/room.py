@@ -113,6 +113,17 @@ def _pick_pieces(rng, n):
     return chosen
 
 
+def camera_and_count(rng: np.random.Generator, cfg) -> tuple[CameraSpec, int]:
+    """The robot's-eye camera over the furniture, and how many objects to ask for (both worlds'
+    rooms draw these in this order, after their furniture)."""
+    eye_h = float(rng.uniform(0.95, 1.25))
+    eye = (float(rng.uniform(-0.05, 0.05)), float(rng.uniform(-0.05, 0.05)), eye_h)
+    target = (float(rng.uniform(-0.06, 0.06)), 1.6, float(rng.uniform(0.3, 0.45)))
+    camera = CameraSpec(eye, target, (0.0, 0.0, 1.0), float(60.0 + rng.uniform(-2, 2)),
+                        cfg.width, cfg.height)
+    return camera, int(rng.integers(cfg.room_objects[0], cfg.room_objects[1] + 1))
+
+
 @register("room")
 def build(cid: int, rng: np.random.Generator, cfg) -> Stage:
     floor = jitter_colour(rng, [(0.55, 0.42, 0.3), (0.7, 0.68, 0.62), (0.4, 0.4, 0.42),
@@ -148,12 +159,7 @@ def build(cid: int, rng: np.random.Generator, cfg) -> Stage:
                               f"{material} {kind}", kind, surfaces,
                               {"material": material, "width": round(float(w), 4)},
                               box_height=None))
-    eye_h = float(rng.uniform(0.95, 1.25))
-    eye = (float(rng.uniform(-0.05, 0.05)), float(rng.uniform(-0.05, 0.05)), eye_h)
-    target = (float(rng.uniform(-0.06, 0.06)), 1.6, float(rng.uniform(0.3, 0.45)))
-    camera = CameraSpec(eye, target, (0.0, 0.0, 1.0), float(60.0 + rng.uniform(-2, 2)),
-                        cfg.width, cfg.height)
-    n_obj = int(rng.integers(cfg.room_objects[0], cfg.room_objects[1] + 1))
+    camera, n_obj = camera_and_count(rng, cfg)
     return Stage("room", camera, sources, n_obj, sample_light(rng),
                  {"floor_rgb": [round(c, 4) for c in floor[:3]],
                   "wall_rgb": [round(c, 4) for c in wall[:3]], "corner_side": side})

@@ -11,11 +11,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..bodies import box_part, create_body, textured_body, textured_plane
-from ..camera import CameraSpec
 from .. import textures
 from . import register
 from .base import Source, Stage, Surface, jitter_colour
-from .room import BUILDERS as V1_BUILDERS, MATERIALS as V1_MATERIALS, T, WIDTH as V1_WIDTH
+from .room import BUILDERS as V1_BUILDERS, camera_and_count, MATERIALS as V1_MATERIALS, T, WIDTH as V1_WIDTH
 
 MATERIALS = {**V1_MATERIALS, "dark green": (0.12, 0.3, 0.18), "beige": (0.85, 0.78, 0.62),
              "navy": (0.12, 0.16, 0.36), "yellow": (0.9, 0.75, 0.2)}
@@ -192,12 +191,7 @@ def build(cid: int, rng: np.random.Generator, cfg) -> Stage:
                               f"{material} {kind}", kind, surfaces,
                               {"material": material, "width": round(float(w), 4), **extra},
                               box_height=None))
-    eye_h = float(rng.uniform(0.95, 1.25))
-    eye = (float(rng.uniform(-0.05, 0.05)), float(rng.uniform(-0.05, 0.05)), eye_h)
-    target = (float(rng.uniform(-0.06, 0.06)), 1.6, float(rng.uniform(0.3, 0.45)))
-    camera = CameraSpec(eye, target, (0.0, 0.0, 1.0), float(60.0 + rng.uniform(-2, 2)),
-                        cfg.width, cfg.height)
-    n_obj = int(rng.integers(cfg.room_objects[0], cfg.room_objects[1] + 1))
+    camera, n_obj = camera_and_count(rng, cfg)
     return Stage("room", camera, sources, n_obj, sample_light_v2(rng),
                  {"floor": floor_tex, "floor_rgb": [round(c, 4) for c in floor[:3]],
                   "wall": wall_tex, "wall_rgb": [round(c, 4) for c in wall[:3]],
