@@ -1,4 +1,11 @@
-"""Build PyBullet bodies from catalogue parts: one multibody per object, a fixed link per part."""
+"""Build PyBullet bodies from catalogue parts, one body per object, in one of two forms.
+
+- links (world v1): a multibody with a fixed link per part;
+- compound (world v2): one rigid body whose collision and visual shapes are arrays, a part per
+  entry.  Bullet then solves each object as a single rigid body instead of a Featherstone chain
+  of fixed joints, which measured a third less time per physics step in a 30-object boxes scene
+  (docs/benchmarks.md).  Each part keeps its own colour and texture (``shapeIndex``).
+"""
 from __future__ import annotations
 
 from ._pybullet import pybullet as p
@@ -45,8 +52,11 @@ def _shapes(cid: int, part: Part, with_collision: bool) -> tuple[int, int]:
 
 
 def create_body(cid: int, parts: list[Part], mass: float, position, orientation=(0, 0, 0, 1),
-                collide: bool = True) -> int:
-    """Part 0 is the base; the others hang on fixed joints so each keeps its own colour."""
+                collide: bool = True, compound: bool = False) -> int:
+    """Part 0 is the base; the others hang on fixed joints so each keeps its own colour, or, with
+    ``compound``, every part is a shape of one rigid body."""
+    if compound:
+        return _compound_body(cid, parts, mass, position, orientation, collide)
     shapes = [_shapes(cid, part, collide) for part in parts]
     total = sum(_weight(part) for part in parts)
     masses = [mass * _weight(part) / total for part in parts] if mass > 0 else [0.0] * len(parts)
@@ -77,6 +87,56 @@ def create_body(cid: int, parts: list[Part], mass: float, position, orientation=
                              rollingFriction=0.001, linearDamping=0.1, angularDamping=0.3,
                              physicsClientId=cid)
     return uid
+
+
+def _compound_body(cid: int, parts: list[Part], mass: float, position, orientation,
+                   collide: bool) -> int:
+    solid = [part for part in parts if collide and not _visual_only(part)]
+    col = -1
+    if solid:
+        col = p.createCollisionShapeArray(**_array_args(solid, True), physicsClientId=cid)
+    vis = p.createVisualShapeArray(**_array_args(parts, False),
+                                   rgbaColors=[list(part.rgba) for part in parts],
+                                   physicsClientId=cid)
+    # Maximal coordinates: a btRigidBody, not a one-link btMultiBody (a static one for mass 0).
+    uid = p.createMultiBody(baseMass=mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+                            basePosition=list(position), baseOrientation=list(orientation),
+                            useMaximalCoordinates=True, physicsClientId=cid)
+    for index, part in enumerate(parts):
+        if part.texture is None and part.shape == "mesh":
+            # Drop any texture the mesh's .mtl brings, so the colour word is what the image shows.
+            p.changeVisualShape(uid, -1, shapeIndex=index, rgbaColor=list(part.rgba),
+                                textureUniqueId=-1, physicsClientId=cid)
+        elif part.texture is not None and part.texture != "mtl":
+            tex = p.loadTexture(str(part.texture), physicsClientId=cid)
+            p.changeVisualShape(uid, -1, shapeIndex=index, rgbaColor=list(part.rgba),
+                                textureUniqueId=tex, physicsClientId=cid)
+    if mass > 0:
+        p.changeDynamics(uid, -1, lateralFriction=0.8, spinningFriction=0.001,
+                         rollingFriction=0.001, linearDamping=0.1, angularDamping=0.3,
+                         physicsClientId=cid)
+    return uid
+
+
+def _array_args(parts: list[Part], collision: bool) -> dict:
+    """createCollisionShapeArray / createVisualShapeArray arguments: one entry per part, the
+    unused fields of each filled with PyBullet's defaults."""
+    where = "collision" if collision else "visual"
+    out = {"shapeTypes": [], "radii": [], "halfExtents": [], "lengths": [], "fileNames": [],
+           "meshScales": [], f"{where}FramePositions": [], f"{where}FrameOrientations": []}
+    for part in parts:
+        a = _shape_args(part, collision)
+        # A mesh's stand-in box is already expressed in the body frame, centred on the origin.
+        boxed = collision and part.shape == "mesh" and part.collision_mesh is None
+        out["shapeTypes"].append(a["shapeType"])
+        out["radii"].append(a.get("radius", 0.5))
+        out["halfExtents"].append(a.get("halfExtents", [0.5, 0.5, 0.5]))
+        out["lengths"].append(a.get("height", a.get("length", 1.0)))
+        out["fileNames"].append(a.get("fileName", ""))
+        out["meshScales"].append(a.get("meshScale", [1.0, 1.0, 1.0]))
+        out[f"{where}FramePositions"].append([0, 0, 0] if boxed else list(part.offset))
+        out[f"{where}FrameOrientations"].append([0, 0, 0, 1] if boxed else list(part.orn))
+    return out
 
 
 def _visual_only(part: Part) -> bool:
@@ -115,12 +175,14 @@ def textured_plane(cid: int, size, position, orientation, texture: str, rgba) ->
     return uid
 
 
-def textured_body(cid: int, parts: list[Part], texture: str, position) -> int:
+def textured_body(cid: int, parts: list[Part], texture: str, position,
+                  compound: bool = False) -> int:
     """A static body whose every part carries a texture of scenegen/textures.py, tinted by the
     part's colour (a box maps part of the image onto each face: fine for wood grain)."""
     from . import textures
-    uid = create_body(cid, parts, 0.0, position)
+    uid = create_body(cid, parts, 0.0, position, compound=compound)
     tex = p.loadTexture(textures.texture_path(texture), physicsClientId=cid)
-    for link in range(-1, len(parts) - 1):
-        p.changeVisualShape(uid, link, textureUniqueId=tex, physicsClientId=cid)
+    for k in range(len(parts)):
+        where = {"linkIndex": -1, "shapeIndex": k} if compound else {"linkIndex": k - 1}
+        p.changeVisualShape(uid, **where, textureUniqueId=tex, physicsClientId=cid)
     return uid

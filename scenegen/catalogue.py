@@ -84,9 +84,15 @@ def pybullet_data_path() -> Path:
 
 @functools.lru_cache(maxsize=None)
 def mesh_vertices(rel: str) -> np.ndarray:
-    """Vertex positions of an OBJ file in pybullet_data (parsed once per process)."""
+    """Vertex positions of an OBJ file in pybullet_data, or at an absolute path (parsed once per
+    machine: scenegen/cache.py)."""
+    from . import cache
+    return cache.derived_array(pybullet_data_path() / rel, "obj-vertices-v1", _parse_vertices)
+
+
+def _parse_vertices(path: Path) -> np.ndarray:
     verts = []
-    with open(pybullet_data_path() / rel, encoding="utf-8", errors="replace") as f:
+    with open(path, encoding="utf-8", errors="replace") as f:
         for line in f:
             if line.startswith("v "):
                 verts.append([float(x) for x in line.split()[1:4]])

@@ -111,7 +111,7 @@ def build_scene(sim: Sim, cfg: GenConfig, index: int):
             continue
         corners = spec.corners @ _rot(orn).T + pos
         placed.append((corners.min(0), corners.max(0)))
-        uid = create_body(sim.cid, spec.parts, spec.mass, pos, orn)
+        uid = create_body(sim.cid, spec.parts, spec.mass, pos, orn, compound=world.compound_bodies)
         bodies.append((f"o{k}", uid, spec))
     steps, at_rest = sim.settle([b[1] for b in bodies], cfg.settle_max_steps, cfg.settle_speed)
     kept, removed = [], 0

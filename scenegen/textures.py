@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import os
 from pathlib import Path
 
 import numpy as np
+
+from . import cache
 
 SIZE = 256  # pixels a tile: 320 a metre for the 0.8 m planks, finer than the camera resolves
 VERSION = 1  # bump when any image or mesh below changes: the cache file names carry it
@@ -85,15 +86,7 @@ def _seed(name: str) -> int:
 
 
 def cache_dir() -> Path:
-    root = os.environ.get("FETCHLAB_CACHE") or Path.home() / ".cache" / "fetchlab"
-    return Path(root) / f"textures-v{VERSION}"
-
-
-def _atomic_write(path: Path, write) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    write(tmp)
-    os.replace(tmp, path)  # workers racing on a first use each write whole files
+    return cache.root() / f"textures-v{VERSION}"
 
 
 @functools.lru_cache(maxsize=None)
@@ -105,7 +98,7 @@ def texture_path(name: str) -> str:
     if not path.exists():
         lum = np.clip(luminance(name, np.random.default_rng(_seed(name))), 0, 1)
         grey = (lum * 255).astype(np.uint8)
-        _atomic_write(path, lambda p: Image.fromarray(np.stack([grey] * 3, -1)).save(p, "PNG"))
+        cache.atomic_write(path, lambda p: Image.fromarray(np.stack([grey] * 3, -1)).save(p, "PNG"))
     return str(path)
 
 
@@ -129,5 +122,5 @@ def plane_mesh(width: float, height: float, unit: float, cells: int = 12) -> str
             a = j * (cells + 1) + i + 1
             b, c, d = a + 1, a + cells + 2, a + cells + 1
             lines += [f"f {a}/{a}/1 {b}/{b}/1 {c}/{c}/1", f"f {a}/{a}/1 {c}/{c}/1 {d}/{d}/1"]
-    _atomic_write(path, lambda p: p.write_text("\n".join(lines) + "\n", encoding="ascii"))
+    cache.atomic_write(path, lambda p: p.write_text("\n".join(lines) + "\n", encoding="ascii"))
     return str(path)

@@ -32,6 +32,10 @@ class World:
     # a namesake, as in PFN-PIC's boxes, while the dataset still covers every category.
     kin_share: float | None = None
     mesh_weight: float = 1.0  # pool weight of a category with a real mesh model, against 1
+    # Objects as compound rigid bodies, not chains of fixed links (scenegen/bodies.py): the same
+    # shapes and colours, a third less physics time.  The layouts of a world say the same of
+    # their furniture and boxes.
+    compound_bodies: bool = False
 
     def sampler(self) -> Callable:
         return _module(self.catalogue).sample_object
@@ -74,7 +78,8 @@ WORLDS: dict[str, World] = {w.name: w for w in [
                 "pybullet_data) beside procedural daily objects, rooms of 5-15 "
                 "objects on 9 kinds of furniture, textured floors and walls, varied lights",
           room_objects=(5, 15), room_sources=(2, 5), shadows=False,
-          catalogue="scenegen.assets.catalogue", kin_share=0.5, mesh_weight=2.0),
+          catalogue="scenegen.assets.catalogue", kin_share=0.5, mesh_weight=2.0,
+          compound_bodies=True),
 ]}
 
 

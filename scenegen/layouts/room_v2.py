@@ -156,7 +156,8 @@ def build(cid: int, rng: np.random.Generator, cfg) -> Stage:
     back_y = 1.75
     side = float(rng.choice([-1.0, 1.0]))
     # A floor that catches what falls, under textured planes as large as the camera sees.
-    create_body(cid, [box_part((3.0, 3.0, 0.01), floor, (0, 0, -0.011))], 0.0, (0, 0, 0))
+    create_body(cid, [box_part((3.0, 3.0, 0.01), floor, (0, 0, -0.011))], 0.0, (0, 0, 0),
+                compound=True)
     textured_plane(cid, (3.4, 2.6), (0, 0.5, 0.0), (0, 0, 0, 1), floor_tex, floor)
     textured_plane(cid, (3.4, 2.0), (0, back_y, 1.0), (0.7071068, 0, 0, 0.7071068), wall_tex, wall)
     textured_plane(cid, (2.6, 2.0), (side * 1.6, 0.5, 1.0), _side_wall(side), wall_tex, wall)
@@ -176,9 +177,9 @@ def build(cid: int, rng: np.random.Generator, cfg) -> Stage:
         rgba = jitter_colour(rng, MATERIALS[material], 0.04)
         parts, surfs, extra = BUILDERS[kind](rng, float(w), d, rgba)
         if material == "wooden":
-            textured_body(cid, parts, "wood grain", (cx, cy, 0.0))
+            textured_body(cid, parts, "wood grain", (cx, cy, 0.0), compound=True)
         else:
-            create_body(cid, parts, 0.0, (cx, cy, 0.0))
+            create_body(cid, parts, 0.0, (cx, cy, 0.0), compound=True)
         inset = 0.035 if kind != "shelf" else 0.03
         ix, iy = extra.pop("inset", (inset, inset))
         sy = cy + extra.pop("shift_y", 0.0)
