@@ -3,8 +3,8 @@
 - links (world v1): a multibody with a fixed link per part;
 - compound (world v2): one rigid body whose collision and visual shapes are arrays, a part per
   entry.  Bullet then solves each object as a single rigid body instead of a Featherstone chain
-  of fixed joints, which measured a third less time per physics step in a 30-object boxes scene
-  (docs/benchmarks.md).  Each part keeps its own colour and texture (``shapeIndex``).
+  of fixed joints: a quarter of the physics time in a 30-object boxes scene
+  (benchmarks/profile_scenegen.py).  Each part keeps its own colour and texture (``shapeIndex``).
 """
 from __future__ import annotations
 

@@ -32,9 +32,8 @@ class World:
     # a namesake, as in PFN-PIC's boxes, while the dataset still covers every category.
     kin_share: float | None = None
     mesh_weight: float = 1.0  # pool weight of a category with a real mesh model, against 1
-    # Objects as compound rigid bodies, not chains of fixed links (scenegen/bodies.py): the same
-    # shapes and colours, a third less physics time.  The layouts of a world say the same of
-    # their furniture and boxes.
+    # Objects, boxes and furniture as compound rigid bodies, not chains of fixed links
+    # (scenegen/bodies.py): the same shapes and colours for a quarter of the physics time.
     compound_bodies: bool = False
 
     def sampler(self) -> Callable:

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..bodies import box_part, create_body, textured_plane
 from ..camera import CameraSpec
+from ..worlds import get_world
 from . import register
 from .base import Source, Stage, Surface, jitter_colour, sample_light
 
@@ -46,7 +47,6 @@ class Look:
     liners: list
     light: Callable  # rng -> the light record
     floor_texture: str | None = None  # None: a flat floor (world v1)
-    compound: bool = False  # bodies as compound rigid bodies (bodies.py), not chains of links
 
 
 V1_LOOK = Look(FLOORS, BOX_COLOURS, LINERS, sample_light)
@@ -58,10 +58,11 @@ def build(cid: int, rng: np.random.Generator, cfg) -> Stage:
 
 
 def build_stage(cid: int, rng: np.random.Generator, cfg, look: Look) -> Stage:
+    compound = get_world(cfg.world).compound_bodies
     floor_rgb = look.floors[int(rng.integers(len(look.floors)))]
     floor = jitter_colour(rng, floor_rgb, 0.04)
     create_body(cid, [box_part((1.5, 1.5, 0.01), floor, (0, 0, -0.01))], 0.0, (0, 0, 0),
-                compound=look.compound)
+                compound=compound)
     if look.floor_texture is not None:  # drawn over the flat floor, which catches what falls
         textured_plane(cid, (1.6, 1.3), (0, 0, 0.0005), (0, 0, 0, 1), look.floor_texture, floor)
     box_rgba = jitter_colour(rng, look.box_colours[int(rng.integers(len(look.box_colours)))],
@@ -73,7 +74,7 @@ def build_stage(cid: int, rng: np.random.Generator, cfg, look: Look) -> Stage:
     # Image up is world +y, image right is world +x: "top left" is (-x, +y).
     for sid, (sx, sy) in {"tl": (-1, 1), "tr": (1, 1), "bl": (-1, -1), "br": (1, -1)}.items():
         centre = (sx * dx, sy * dy)
-        create_body(cid, _box_parts(box_rgba, liner), 0.0, (*centre, 0.0), compound=look.compound)
+        create_body(cid, _box_parts(box_rgba, liner), 0.0, (*centre, 0.0), compound=compound)
         inside = Surface("inside", "inside", centre, (INNER[0] / 2, INNER[1] / 2), BOTTOM,
                          clearance=0.3)
         sources.append(Source(sid, NAMES[sid], "box", [inside], {}, box_height=RIM))

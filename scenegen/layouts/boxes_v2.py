@@ -25,7 +25,7 @@ PFNPIC_LOOK = Look(
     floors=[(0.17, 0.14, 0.13), (0.2, 0.16, 0.15), (0.14, 0.13, 0.14), (0.24, 0.2, 0.18)],
     box_colours=[(0.85, 0.8, 0.7), (0.8, 0.76, 0.68)],
     liners=[(0.96, 0.85, 0.64), (0.94, 0.84, 0.66)],
-    light=warm_light, floor_texture="carpet", compound=True)
+    light=warm_light, floor_texture="carpet")
 
 
 # PFN-PIC's objects fit their box: a 36 x 28 cm box takes nothing much longer than 22 cm.

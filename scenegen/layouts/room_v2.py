@@ -12,6 +12,7 @@ import numpy as np
 
 from ..bodies import box_part, create_body, textured_body, textured_plane
 from .. import textures
+from ..worlds import get_world
 from . import register
 from .base import Source, Stage, Surface, jitter_colour
 from .room import BUILDERS as V1_BUILDERS, camera_and_count, MATERIALS as V1_MATERIALS, T, WIDTH as V1_WIDTH
@@ -147,6 +148,7 @@ def _side_wall(side: float):
 
 @register("room", world="v2")
 def build(cid: int, rng: np.random.Generator, cfg) -> Stage:
+    compound = get_world(cfg.world).compound_bodies
     floor_tex = str(rng.choice(textures.FLOORS))
     wall_tex = str(rng.choice(textures.WALLS))
     floor = jitter_colour(rng, [(0.62, 0.45, 0.3), (0.75, 0.72, 0.66), (0.45, 0.45, 0.48),
@@ -157,7 +159,7 @@ def build(cid: int, rng: np.random.Generator, cfg) -> Stage:
     side = float(rng.choice([-1.0, 1.0]))
     # A floor that catches what falls, under textured planes as large as the camera sees.
     create_body(cid, [box_part((3.0, 3.0, 0.01), floor, (0, 0, -0.011))], 0.0, (0, 0, 0),
-                compound=True)
+                compound=compound)
     textured_plane(cid, (3.4, 2.6), (0, 0.5, 0.0), (0, 0, 0, 1), floor_tex, floor)
     textured_plane(cid, (3.4, 2.0), (0, back_y, 1.0), (0.7071068, 0, 0, 0.7071068), wall_tex, wall)
     textured_plane(cid, (2.6, 2.0), (side * 1.6, 0.5, 1.0), _side_wall(side), wall_tex, wall)
@@ -177,9 +179,9 @@ def build(cid: int, rng: np.random.Generator, cfg) -> Stage:
         rgba = jitter_colour(rng, MATERIALS[material], 0.04)
         parts, surfs, extra = BUILDERS[kind](rng, float(w), d, rgba)
         if material == "wooden":
-            textured_body(cid, parts, "wood grain", (cx, cy, 0.0), compound=True)
+            textured_body(cid, parts, "wood grain", (cx, cy, 0.0), compound=compound)
         else:
-            create_body(cid, parts, 0.0, (cx, cy, 0.0), compound=True)
+            create_body(cid, parts, 0.0, (cx, cy, 0.0), compound=compound)
         inset = 0.035 if kind != "shelf" else 0.03
         ix, iy = extra.pop("inset", (inset, inset))
         sy = cy + extra.pop("shift_y", 0.0)
