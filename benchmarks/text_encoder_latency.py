@@ -1,14 +1,19 @@
 """The text encoder's share of a warm prediction, and what cheaper forms of it would change.
 
     python benchmarks/text_encoder_latency.py
+    python benchmarks/text_encoder_latency.py --score runs/v2-ff-e8/best.pt data/freeform-dev-v2
 
 Times one instruction through the offline MiniLM-L6 (the prediction path's text encoder) on one
 thread (what ``Predictor`` uses) and on two, and through an int8 copy of it
 (``torch.ao.quantization.quantize_dynamic`` on its Linear layers), with how far the int8 copy's
-token embeddings move from the float32 ones that every checkpoint was trained on.
+token embeddings move from the float32 ones that every checkpoint was trained on.  With
+``--score CHECKPOINT DATASET`` it then scores the checkpoint on the dataset (``mtcm eval
+--split all``) with the int8 encoder's text features (cached under their own key) beside the
+float32 ones: what using the int8 copy at prediction time alone would cost in accuracy.
 """
 from __future__ import annotations
 
+import argparse
 import copy
 import statistics
 import sys
@@ -33,13 +38,51 @@ def median_ms(model, enc, threads: int, n: int = 40) -> tuple[float, torch.Tenso
     return 1000 * statistics.median(times[5:]), out
 
 
-def main() -> int:
-    te = TextEncoder()
-    enc = te.tokenizer([TEXT], return_tensors="pt")
+def int8_copy(model):
     with warnings.catch_warnings():  # its deprecation notice: torchao is not installed here
         warnings.simplefilter("ignore")
-        int8 = torch.ao.quantization.quantize_dynamic(copy.deepcopy(te.model), {torch.nn.Linear},
+        return torch.ao.quantization.quantize_dynamic(copy.deepcopy(model), {torch.nn.Linear},
                                                       dtype=torch.qint8)
+
+
+def score_with_int8_text(checkpoint: str, dataset: str) -> int:
+    """``mtcm eval`` with every text feature computed by the int8 copy of the encoder."""
+    import model.encoders as encoders
+    import model.features as features
+    from model.cli import main as mtcm
+
+    encoder_ids, init = features.FeatureStore._encoder_ids, encoders.TextEncoder.__init__
+
+    def int8_ids(self):  # a cache key of their own, so the float32 text features are untouched
+        text_id, vision_id = encoder_ids(self)
+        return text_id + ":int8-dynamic", vision_id
+
+    def int8_init(self, *args, **kw):
+        init(self, *args, **kw)
+        self.model = int8_copy(self.model)
+
+    for label, patched in (("float32 text features", False), ("int8 text features", True)):
+        print(f"\n== mtcm eval {checkpoint} {dataset} --split all   ({label})", flush=True)
+        if patched:
+            features.FeatureStore._encoder_ids = int8_ids
+            encoders.TextEncoder.__init__ = int8_init
+        try:
+            rc = mtcm(["eval", checkpoint, dataset, "--split", "all", "--quiet"])
+        finally:
+            features.FeatureStore._encoder_ids, encoders.TextEncoder.__init__ = encoder_ids, init
+        if rc:
+            return rc
+    return 0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--score", nargs=2, metavar=("CHECKPOINT", "DATASET"),
+                    help="also score CHECKPOINT on DATASET with both encoders (default: timing only)")
+    args = ap.parse_args()
+    te = TextEncoder()
+    enc = te.tokenizer([TEXT], return_tensors="pt")
+    int8 = int8_copy(te.model)
     base, ref = median_ms(te.model, enc, 1)
     two, _ = median_ms(te.model, enc, 2)
     q, out = median_ms(int8, enc, 1)
@@ -49,7 +92,7 @@ def main() -> int:
     print(f"  float32, 2 threads                {two:6.2f} ms   {two / base:.2f} x")
     print(f"  int8 dynamic, 1 thread            {q:6.2f} ms   {q / base:.2f} x; token embeddings' "
           f"cosine to float32: mean {cos.mean():.3f}, min {cos.min():.3f}")
-    return 0
+    return score_with_int8_text(*args.score) if args.score else 0
 
 
 if __name__ == "__main__":
