@@ -2,6 +2,7 @@
 
     python benchmarks/text_encoder_latency.py
     python benchmarks/text_encoder_latency.py --score runs/v2-ff-e8/best.pt data/freeform-dev-v2
+    python benchmarks/text_encoder_latency.py --mtcm train data/tmpl600-v2 data/freeform-train --out runs/int8
 
 Times one instruction through the offline MiniLM-L6 (the prediction path's text encoder) on one
 thread (what ``Predictor`` uses) and on two, and through an int8 copy of it
@@ -9,13 +10,16 @@ thread (what ``Predictor`` uses) and on two, and through an int8 copy of it
 token embeddings move from the float32 ones that every checkpoint was trained on.  With
 ``--score CHECKPOINT DATASET`` it then scores the checkpoint on the dataset (``mtcm eval
 --split all``) with the int8 encoder's text features (cached under their own key) beside the
-float32 ones: what using the int8 copy at prediction time alone would cost in accuracy.
+float32 ones: what using the int8 copy at prediction time alone would cost in accuracy.  With
+``--mtcm ARGS`` it runs ``mtcm ARGS`` with the int8 copy everywhere (features for training and
+scoring alike).
 """
 from __future__ import annotations
 
 import argparse
 import copy
 import statistics
+from contextlib import contextmanager, nullcontext
 import sys
 import time
 import warnings
@@ -45,15 +49,16 @@ def int8_copy(model):
                                                       dtype=torch.qint8)
 
 
-def score_with_int8_text(checkpoint: str, dataset: str) -> int:
-    """``mtcm eval`` with every text feature computed by the int8 copy of the encoder."""
+@contextmanager
+def int8_text_features():
+    """Inside: every TextEncoder is the int8 copy, and text features are cached under a key of
+    their own (the float32 ones stay untouched)."""
     import model.encoders as encoders
     import model.features as features
-    from model.cli import main as mtcm
 
     encoder_ids, init = features.FeatureStore._encoder_ids, encoders.TextEncoder.__init__
 
-    def int8_ids(self):  # a cache key of their own, so the float32 text features are untouched
+    def int8_ids(self):
         text_id, vision_id = encoder_ids(self)
         return text_id + ":int8-dynamic", vision_id
 
@@ -61,15 +66,22 @@ def score_with_int8_text(checkpoint: str, dataset: str) -> int:
         init(self, *args, **kw)
         self.model = int8_copy(self.model)
 
-    for label, patched in (("float32 text features", False), ("int8 text features", True)):
+    features.FeatureStore._encoder_ids = int8_ids
+    encoders.TextEncoder.__init__ = int8_init
+    try:
+        yield
+    finally:
+        features.FeatureStore._encoder_ids, encoders.TextEncoder.__init__ = encoder_ids, init
+
+
+def score_with_int8_text(checkpoint: str, dataset: str) -> int:
+    """``mtcm eval`` with float32, then with int8 text features."""
+    from model.cli import main as mtcm
+    for label, context in (("float32 text features", nullcontext), ("int8 text features",
+                                                                    int8_text_features)):
         print(f"\n== mtcm eval {checkpoint} {dataset} --split all   ({label})", flush=True)
-        if patched:
-            features.FeatureStore._encoder_ids = int8_ids
-            encoders.TextEncoder.__init__ = int8_init
-        try:
+        with context():
             rc = mtcm(["eval", checkpoint, dataset, "--split", "all", "--quiet"])
-        finally:
-            features.FeatureStore._encoder_ids, encoders.TextEncoder.__init__ = encoder_ids, init
         if rc:
             return rc
     return 0
@@ -79,7 +91,13 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--score", nargs=2, metavar=("CHECKPOINT", "DATASET"),
                     help="also score CHECKPOINT on DATASET with both encoders (default: timing only)")
+    ap.add_argument("--mtcm", nargs=argparse.REMAINDER, metavar="ARGS",
+                    help="instead, run `mtcm ARGS` with int8 text features throughout (default: off)")
     args = ap.parse_args()
+    if args.mtcm:
+        from model.cli import main as mtcm
+        with int8_text_features():
+            return mtcm(args.mtcm)
     te = TextEncoder()
     enc = te.tokenizer([TEXT], return_tensors="pt")
     int8 = int8_copy(te.model)
