@@ -41,10 +41,10 @@ def profile(cfg: GenConfig, compound: bool, n: int) -> dict:
     finally:
         sim.close()
         worlds.WORLDS[cfg.world] = saved
-    stats = pstats.Stats(prof).stats
-    by_call = {name: sum(v[2] for k, v in stats.items() if k[2] == f"<built-in method pybullet.{name}>")
-               for name in CALLS}
-    total = pstats.Stats(prof).total_tt
+    stats = pstats.Stats(prof)
+    by_call = {name: sum(v[2] for k, v in stats.stats.items()
+                         if k[2] == f"<built-in method pybullet.{name}>") for name in CALLS}
+    total = stats.total_tt
     return {"total": total / n, **{k: v / n for k, v in by_call.items()},
             "other": (total - sum(by_call.values())) / n, "steps": float(np.mean(steps)),
             "at_rest": float(np.mean(rest)), "objects": kept / n}

@@ -35,19 +35,24 @@ def _shape_args(part: Part, collision: bool) -> dict:
     return args
 
 
+def _frame(part: Part, collision: bool) -> tuple[list, list]:
+    """Position and orientation of a part's shape in the body frame."""
+    if collision and part.shape == "mesh" and part.collision_mesh is None:
+        # A mesh's stand-in box is already expressed in the body frame, centred on the origin.
+        return [0, 0, 0], [0, 0, 0, 1]
+    return list(part.offset), list(part.orn)
+
+
 def _shapes(cid: int, part: Part, with_collision: bool) -> tuple[int, int]:
-    frame = {"Position": list(part.offset), "Orientation": list(part.orn)}
     col = -1
     if with_collision and not _visual_only(part):
-        # A mesh's stand-in box is already expressed in the body frame, centred on the origin.
-        boxed = part.shape == "mesh" and part.collision_mesh is None
-        col = p.createCollisionShape(**_shape_args(part, True),
-                                     collisionFramePosition=[0, 0, 0] if boxed else frame["Position"],
-                                     collisionFrameOrientation=[0, 0, 0, 1] if boxed
-                                     else frame["Orientation"], physicsClientId=cid)
+        pos, orn = _frame(part, True)
+        col = p.createCollisionShape(**_shape_args(part, True), collisionFramePosition=pos,
+                                     collisionFrameOrientation=orn, physicsClientId=cid)
+    pos, orn = _frame(part, False)
     vis = p.createVisualShape(**_shape_args(part, False), rgbaColor=list(part.rgba),
-                              visualFramePosition=frame["Position"],
-                              visualFrameOrientation=frame["Orientation"], physicsClientId=cid)
+                              visualFramePosition=pos, visualFrameOrientation=orn,
+                              physicsClientId=cid)
     return col, vis
 
 
@@ -126,16 +131,15 @@ def _array_args(parts: list[Part], collision: bool) -> dict:
            "meshScales": [], f"{where}FramePositions": [], f"{where}FrameOrientations": []}
     for part in parts:
         a = _shape_args(part, collision)
-        # A mesh's stand-in box is already expressed in the body frame, centred on the origin.
-        boxed = collision and part.shape == "mesh" and part.collision_mesh is None
+        pos, orn = _frame(part, collision)
         out["shapeTypes"].append(a["shapeType"])
         out["radii"].append(a.get("radius", 0.5))
         out["halfExtents"].append(a.get("halfExtents", [0.5, 0.5, 0.5]))
         out["lengths"].append(a.get("height", a.get("length", 1.0)))
         out["fileNames"].append(a.get("fileName", ""))
         out["meshScales"].append(a.get("meshScale", [1.0, 1.0, 1.0]))
-        out[f"{where}FramePositions"].append([0, 0, 0] if boxed else list(part.offset))
-        out[f"{where}FrameOrientations"].append([0, 0, 0, 1] if boxed else list(part.orn))
+        out[f"{where}FramePositions"].append(pos)
+        out[f"{where}FrameOrientations"].append(orn)
     return out
 
 

@@ -45,7 +45,7 @@ def _spec(category: str, model_part: str | None = None, seed: int = 0):
     ("calculator", None),  # procedural: a body and its keys, 14 parts in two colours
     ("ketchup", "/ketchup"),  # a textured mesh whose .mtl names its image
     ("ketchup", "blue_ketchup"),  # a mesh drawn in a flat colour
-    ("duck", None),  # pybullet_data's duck, whose .mtl names an image the colour replaces
+    ("duck", None),  # pybullet_data's duck, tinted one colour
     ("moka_pot", None),  # a multi-part mesh whose extra parts are visual only
 ])
 def test_a_compound_body_looks_like_the_chain_of_links_it_replaces(cid, category, model):

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
+from .. import cache
 from .objfile import material_library, msh_to_obj, obj_materials, obj_mtllib
 
 TABLE = Path(__file__).with_name("models.json")
@@ -101,10 +102,7 @@ def cache_root() -> Path:
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
-    with os.fdopen(fd, "wb") as f:
-        f.write(data)
-    os.replace(tmp, path)  # two workers preparing the same file both end with a whole file
+    cache.atomic_write(path, lambda tmp: tmp.write_bytes(data))
 
 
 def _shrunk_png(src: Path) -> bytes:
