@@ -101,37 +101,50 @@ def latency(ds: Dataset, runs: dict[str, Path]) -> bool:
           f"{os.cpu_count()} cores; torch's threads: {torch.get_num_threads()}")
     medians = []
     for name, checkpoint in runs.items():
-        fast = Predictor.from_checkpoint(checkpoint)
-        base = Predictor.from_checkpoint(checkpoint, candidate_cache=False, threads=None)
+        fast = Predictor.from_checkpoint(checkpoint)  # the default: cache, text precision auto
+        f32 = Predictor.from_checkpoint(checkpoint, text_precision="float32")
+        base = Predictor.from_checkpoint(checkpoint, candidate_cache=False, threads=None,
+                                         text_precision="float32")
         t = time.perf_counter()
         fast.predict(image, boxes, texts[0])
         cold = time.perf_counter() - t
+        f32.predict(image, boxes, texts[0])
         base.predict(Image.open(image), boxes, texts[0])
-        # Ten calls of one, ten of the other, twice: a drift in the machine's load hits both.
+        # Ten calls of one, ten of each other, twice: a drift in the machine's load hits all.
         # Not call by call: after a call on two threads the idle OpenMP thread spins for a while
         # and took a core from the one-thread call that followed (measured beside a training
         # job: a warm median of 50 ms call by call, where blocks of calls gave 14 to 22 ms).
-        warm, warm_base, answers = [], [], {}
+        times, answers = {"fast": [], "f32": [], "base": []}, {}
         for half in (texts[1:11], texts[11:21]):
-            for pred, times, tag in ((fast, warm, "fast"), (base, warm_base, "base")):
+            for pred, tag in ((fast, "fast"), (f32, "f32"), (base, "base")):
                 for text in half:
-                    img = image if pred is fast else Image.open(image)
+                    img = Image.open(image) if pred is base else image
                     t = time.perf_counter()
                     answers[tag, text] = pred.predict(img, boxes, text)["ranking"]
-                    times.append(time.perf_counter() - t)
-        order = {k: [r["index"] for r in v] for k, v in answers.items()}
-        same = all(order["fast", x] == order["base", x] for x in texts[1:21])
-        diff = max(abs(r["score"] - q["score"]) for x in texts[1:21]
-                   for r, q in zip(answers["fast", x], answers["base", x]))
-        medians.append(statistics.median(warm))
-        base_median = statistics.median(warm_base)
-        print(f"\ninference ({name}), 1 instruction x 40 candidates, {len(warm)} warm calls:\n"
+                    times[tag].append(time.perf_counter() - t)
+
+        def agreement(tag):
+            same = sum([r["index"] for r in answers[tag, x]] == [r["index"] for r in
+                                                                answers["base", x]]
+                       for x in texts[1:21])
+            top = sum(answers[tag, x][0]["index"] == answers["base", x][0]["index"]
+                      for x in texts[1:21])
+            diff = max(abs(r["score"] - q["score"]) for x in texts[1:21]
+                       for r, q in zip(answers[tag, x], answers["base", x]))
+            return f"same ranking {same}/20, same top-1 {top}/20, scores within {diff:.1e}"
+
+        warm = {k: statistics.median(v) for k, v in times.items()}
+        medians.append(warm["fast"])
+        print(f"\ninference ({name}), 1 instruction x 40 candidates, 20 warm calls each:\n"
               f"  cold {1000 * cold:.0f} ms (with feature extraction)\n"
-              f"  warm median {1000 * medians[-1]:.1f} ms, max {1000 * max(warm):.1f} ms\n"
-              f"  baseline, before the candidate cache: median {1000 * base_median:.1f} ms, max "
-              f"{1000 * max(warm_base):.1f} ms ({base_median / medians[-1]:.2f} x the warm median)"
-              f"\n  same rankings as the baseline: {'yes' if same else 'NO'}; scores differ by at "
-              f"most {diff:.1e}")
+              f"  warm median {1000 * warm['fast']:.1f} ms, max {1000 * max(times['fast']):.1f} ms"
+              f" (text in {fast.text.precision}); against the baseline: {agreement('fast')}\n"
+              f"  the cache, text in float32: median {1000 * warm['f32']:.1f} ms, max "
+              f"{1000 * max(times['f32']):.1f} ms ({warm['f32'] / warm['fast']:.2f} x); "
+              f"{agreement('f32')}\n"
+              f"  baseline, before the candidate cache, text in float32: median "
+              f"{1000 * warm['base']:.1f} ms, max {1000 * max(times['base']):.1f} ms "
+              f"({warm['base'] / warm['fast']:.2f} x the warm median)")
     ok = max(medians) < TARGET_MS / 1000
     print(f"\ntarget: [{'ok' if ok else 'MISSED'}] warm 40-candidate prediction under "
           f"{TARGET_MS:.0f} ms (full and full+rel)")

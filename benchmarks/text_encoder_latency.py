@@ -26,7 +26,7 @@ import warnings
 
 import torch
 
-from model.encoders import TextEncoder
+from model.encoders import TextEncoder, native_bfloat16
 
 TEXT = "pick up the grey salad dressing bottle next to the red ramekin in the top left box"
 
@@ -49,36 +49,51 @@ def int8_copy(model):
                                                       dtype=torch.qint8)
 
 
+def cheaper_copy(model, form: str):
+    """MiniLM in one of the cheaper forms the timing and scoring compare."""
+    if form == "int8":
+        return int8_copy(model)
+    return copy.deepcopy(model).to(torch.bfloat16)
+
+
+FORMS = ("int8", "bfloat16")
+
+
 @contextmanager
-def int8_text_features():
-    """Inside: every TextEncoder is the int8 copy, and text features are cached under a key of
+def text_features_in(form: str):
+    """Inside: every TextEncoder runs in ``form``, and text features are cached under a key of
     their own (the float32 ones stay untouched)."""
     import model.encoders as encoders
     import model.features as features
 
     encoder_ids, init = features.FeatureStore._encoder_ids, encoders.TextEncoder.__init__
+    label = {"int8": "int8-dynamic", "bfloat16": "bfloat16"}[form]
 
-    def int8_ids(self):
+    def form_ids(self):
         text_id, vision_id = encoder_ids(self)
-        return text_id + ":int8-dynamic", vision_id
+        return f"{text_id}:{label}", vision_id
 
-    def int8_init(self, *args, **kw):
+    def form_init(self, *args, **kw):
         init(self, *args, **kw)
-        self.model = int8_copy(self.model)
+        if form == "int8":
+            self.model = int8_copy(self.model)
+        else:
+            self.model.to(torch.bfloat16)
+            self.precision = form
 
-    features.FeatureStore._encoder_ids = int8_ids
-    encoders.TextEncoder.__init__ = int8_init
+    features.FeatureStore._encoder_ids = form_ids
+    encoders.TextEncoder.__init__ = form_init
     try:
         yield
     finally:
         features.FeatureStore._encoder_ids, encoders.TextEncoder.__init__ = encoder_ids, init
 
 
-def score_with_int8_text(checkpoint: str, dataset: str) -> int:
-    """``mtcm eval`` with float32, then with int8 text features."""
+def score_with_cheaper_text(checkpoint: str, dataset: str, form: str) -> int:
+    """``mtcm eval`` with float32, then with ``form``'s text features."""
     from model.cli import main as mtcm
-    for label, context in (("float32 text features", nullcontext), ("int8 text features",
-                                                                    int8_text_features)):
+    for label, context in (("float32 text features", nullcontext),
+                           (f"{form} text features", lambda: text_features_in(form))):
         print(f"\n== mtcm eval {checkpoint} {dataset} --split all   ({label})", flush=True)
         with context():
             rc = mtcm(["eval", checkpoint, dataset, "--split", "all", "--quiet"])
@@ -89,28 +104,33 @@ def score_with_int8_text(checkpoint: str, dataset: str) -> int:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--form", choices=FORMS, default="int8",
+                    help="the cheaper form that --score and --mtcm use (default: int8)")
     ap.add_argument("--score", nargs=2, metavar=("CHECKPOINT", "DATASET"),
-                    help="also score CHECKPOINT on DATASET with both encoders (default: timing only)")
+                    help="also score CHECKPOINT on DATASET with float32 and with --form's text "
+                    "features (default: timing only)")
     ap.add_argument("--mtcm", nargs=argparse.REMAINDER, metavar="ARGS",
-                    help="instead, run `mtcm ARGS` with int8 text features throughout (default: off)")
+                    help="instead, run `mtcm ARGS` with --form's text features throughout "
+                    "(default: off)")
     args = ap.parse_args()
     if args.mtcm:
         from model.cli import main as mtcm
-        with int8_text_features():
+        with text_features_in(args.form):
             return mtcm(args.mtcm)
     te = TextEncoder()
     enc = te.tokenizer([TEXT], return_tensors="pt")
-    int8 = int8_copy(te.model)
     base, ref = median_ms(te.model, enc, 1)
     two, _ = median_ms(te.model, enc, 2)
-    q, out = median_ms(int8, enc, 1)
-    cos = torch.nn.functional.cosine_similarity(ref, out, dim=-1)[0]  # (T,)
-    print(f"MiniLM-L6, one instruction of {enc['input_ids'].shape[1]} tokens, median of 40 calls")
+    print(f"MiniLM-L6, one instruction of {enc['input_ids'].shape[1]} tokens, median of 40 calls; "
+          f"native bfloat16 on this CPU: {'yes' if native_bfloat16() else 'no'}")
     print(f"  float32, 1 thread (Predictor's)   {base:6.2f} ms   baseline")
     print(f"  float32, 2 threads                {two:6.2f} ms   {two / base:.2f} x")
-    print(f"  int8 dynamic, 1 thread            {q:6.2f} ms   {q / base:.2f} x; token embeddings' "
-          f"cosine to float32: mean {cos.mean():.3f}, min {cos.min():.3f}")
-    return score_with_int8_text(*args.score) if args.score else 0
+    for form, label in (("bfloat16", "bfloat16, 1 thread      "), ("int8", "int8 dynamic, 1 thread  ")):
+        ms, out = median_ms(cheaper_copy(te.model, form), enc, 1)
+        cos = torch.nn.functional.cosine_similarity(ref, out.float(), dim=-1)[0]  # (T,)
+        print(f"  {label}          {ms:6.2f} ms   {ms / base:.2f} x; token embeddings' cosine to "
+              f"float32: mean {cos.mean():.5f}, min {cos.min():.5f}")
+    return score_with_cheaper_text(*args.score, args.form) if args.score else 0
 
 
 if __name__ == "__main__":

@@ -16,6 +16,8 @@ import numpy as np
 import torch
 from PIL import Image
 
+from .config import TEXT_PRECISIONS
+
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
 
@@ -53,8 +55,23 @@ def _no_loading_bar():
             hf_logging.enable_progress_bar()
 
 
+def native_bfloat16() -> bool:
+    """Whether this CPU multiplies bfloat16 in hardware (AVX512-BF16 or AMX).  Elsewhere torch
+    emulates it, slower than float32."""
+    try:
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):
+        return False
+
+
 class TextEncoder:
-    def __init__(self, path: str | None = None, max_tokens: int = 40):
+    """``precision``: the dtype MiniLM runs in.  float32 is what every feature cache and
+    checkpoint was made with; bfloat16 halves a one-instruction forward on CPUs with native
+    bfloat16, with token embeddings within a cosine of 0.9999 of the float32 ones
+    (docs/benchmarks.md, "Warm prediction")."""
+
+    def __init__(self, path: str | None = None, max_tokens: int = 40,
+                 precision: str = "float32"):
         from transformers import AutoModel, AutoTokenizer
         self.path = path or default_text_path()
         if not Path(self.path).is_dir():
@@ -62,6 +79,11 @@ class TextEncoder:
         self.tokenizer = AutoTokenizer.from_pretrained(self.path, local_files_only=True)
         with _no_loading_bar():  # a bar for a sub-second local load; ``--quiet`` means quiet
             self.model = AutoModel.from_pretrained(self.path, local_files_only=True).eval()
+        if precision not in TEXT_PRECISIONS:
+            raise ValueError(f"text precision {precision!r}: choose one of "
+                             f"{', '.join(TEXT_PRECISIONS)}")
+        self.precision = precision
+        self.model.to(getattr(torch, precision))
         self.max_tokens = max_tokens
         self.dim = self.model.config.hidden_size
 
@@ -75,7 +97,7 @@ class TextEncoder:
         """Sub-word embeddings (T_i, dim) per text, float16."""
         enc = self.tokenizer(texts, padding=True, truncation=True, max_length=self.max_tokens,
                              return_tensors="pt")
-        hidden = self.model(**enc).last_hidden_state  # (B, T, dim)
+        hidden = self.model(**enc).last_hidden_state.float()  # (B, T, dim)
         lengths = enc["attention_mask"].sum(1)
         return [hidden[i, : int(lengths[i])].numpy().astype(np.float16) for i in range(len(texts))]
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from .config import TEXT_PRECISIONS
+
 
 def add_options(p) -> None:
     p.add_argument("--image", metavar="IMG",
@@ -18,6 +20,9 @@ def add_options(p) -> None:
     p.add_argument("--boxes", metavar="FILE.json",
                    help="the image's candidate boxes, with --image (default: none)")
     p.add_argument("--text", help="the instruction, with --image (default: none)")
+    p.add_argument("--text-precision", choices=("auto", *TEXT_PRECISIONS), default="auto",
+                   help="the dtype the text encoder runs in, with --image; auto: bfloat16 where "
+                   "the CPU has it natively, else float32 (default: auto)")
 
 
 def _boxes(path: str) -> tuple[list, list | None]:
@@ -50,6 +55,8 @@ def predict_one(args) -> dict:
         image.load()
     except (OSError, UnidentifiedImageError) as e:
         raise ValueError(f"{args.image}: cannot read the image ({e})") from None
-    out = Predictor.from_checkpoint(args.checkpoint).predict(image, objects, args.text, sources)
+    predictor = Predictor.from_checkpoint(args.checkpoint, text_precision=args.text_precision)
+    out = predictor.predict(image, objects, args.text, sources)
     return {"instruction": args.text, "target": out["target"], "source": out["source"],
+            "text_precision": predictor.text.precision,
             "ranking": [{**r, "bbox": [float(v) for v in r["bbox"]]} for r in out["ranking"]]}

@@ -37,13 +37,19 @@ class Predictor:
     and the network run, restored after (None: leave torch's setting).  One by default: beside
     a training job on two cores, two threads waited on each other (warm median 95-109 ms on two
     threads against 22-24 ms on one, measured before the candidate cache); feature extraction
-    of a new scene keeps torch's setting."""
+    of a new scene keeps torch's setting.  ``text_precision``: the dtype the instruction's
+    text encoder runs in; "auto" is bfloat16 where the CPU multiplies it natively (half the
+    text forward, the same dev-set scores: docs/benchmarks.md, "Warm prediction") and float32,
+    what the features were trained on, elsewhere."""
 
     def __init__(self, model, cfg, tcfg, text_path=None, backbone="efficientnet-lite0",
-                 vision_weights=None, candidate_cache: bool = True, threads: int | None = 1):
-        from .encoders import TextEncoder, VisionEncoder
+                 vision_weights=None, candidate_cache: bool = True, threads: int | None = 1,
+                 text_precision: str = "auto"):
+        from .encoders import TextEncoder, VisionEncoder, native_bfloat16
         self.model, self.cfg, self.tcfg = model, cfg, tcfg
-        self.text = TextEncoder(text_path)
+        if text_precision == "auto":
+            text_precision = "bfloat16" if native_bfloat16() else "float32"
+        self.text = TextEncoder(text_path, precision=text_precision)
         self.vision = VisionEncoder(backbone, vision_weights)
         self.candidate_cache, self.threads = candidate_cache, threads
         self._scene_cache: OrderedDict[tuple, dict] = OrderedDict()

@@ -300,7 +300,8 @@ def test_predictor_api_matches_the_dataset_pipeline(tiny, sets, tmp_path):
     from model.predictor import Predictor
     run = tmp_path / "run"
     train([tiny], ModelConfig(), TrainConfig(epochs=1, batch_size=16), run, progress=False, sets=sets)
-    p = Predictor.from_checkpoint(run / "best.pt")
+    # float32 text: what the cached features were made in (bfloat16 is compared on its own).
+    p = Predictor.from_checkpoint(run / "best.pt", text_precision="float32")
     ds = Dataset(tiny)
     scene = ds.scenes()[0]
     ins = next(i for i in ds.instructions() if i["scene_id"] == scene["scene_id"])

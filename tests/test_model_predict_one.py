@@ -61,3 +61,23 @@ def test_bad_robot_side_input_gets_one_line(tiny, run, tmp_path, extra, message)
 def test_a_dataset_prediction_still_needs_its_run_name(tiny, run, tmp_path):
     r = mtcm("predict", run, tiny, cwd=tmp_path)
     assert r.returncode == 2 and "--run NAME" in r.stderr
+
+
+def test_the_text_precision_is_chosen_and_reported(tiny, run, tmp_path):
+    from model.encoders import native_bfloat16
+    scene = Dataset(tiny).scenes()[0]
+    (tmp_path / "boxes.json").write_text(json.dumps([o["bbox"] for o in scene["objects"]]))
+    args = ("predict", run, "--image", tiny / scene["image"], "--boxes", "boxes.json", "--text",
+            "the small red thing in the bottom right box")
+    outs = {}
+    for extra in ([], ["--text-precision", "float32"], ["--text-precision", "bfloat16"]):
+        r = mtcm(*args, *extra, cwd=tmp_path)
+        assert r.returncode == 0, r.stderr
+        outs[extra[-1] if extra else "auto"] = json.loads(r.stdout)
+    assert outs["auto"]["text_precision"] == ("bfloat16" if native_bfloat16() else "float32")
+    assert [outs[k]["text_precision"] for k in ("float32", "bfloat16")] == ["float32", "bfloat16"]
+    f32, bf16 = ({x["index"]: x["score"] for x in outs[k]["ranking"]} for k in ("float32", "bfloat16"))
+    assert f32.keys() == bf16.keys() and max(abs(f32[i] - bf16[i]) for i in f32) < 1e-2
+    r = mtcm(*args, "--text-precision", "float16", cwd=tmp_path)
+    assert r.returncode == 2 and "invalid choice: 'float16'" in r.stderr
+    assert "Traceback" not in r.stderr
