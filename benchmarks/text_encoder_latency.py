@@ -1,18 +1,19 @@
 """The text encoder's share of a warm prediction, and what cheaper forms of it would change.
 
     python benchmarks/text_encoder_latency.py
+    python benchmarks/text_encoder_latency.py --form bfloat16 --score runs/v2-ff-e8/best.pt data/freeform-dev-v2
     python benchmarks/text_encoder_latency.py --score runs/v2-ff-e8/best.pt data/freeform-dev-v2
     python benchmarks/text_encoder_latency.py --mtcm train data/tmpl600-v2 data/freeform-train --out runs/int8
 
-Times one instruction through the offline MiniLM-L6 (the prediction path's text encoder) on one
-thread (what ``Predictor`` uses) and on two, and through an int8 copy of it
-(``torch.ao.quantization.quantize_dynamic`` on its Linear layers), with how far the int8 copy's
-token embeddings move from the float32 ones that every checkpoint was trained on.  With
-``--score CHECKPOINT DATASET`` it then scores the checkpoint on the dataset (``mtcm eval
---split all``) with the int8 encoder's text features (cached under their own key) beside the
-float32 ones: what using the int8 copy at prediction time alone would cost in accuracy.  With
-``--mtcm ARGS`` it runs ``mtcm ARGS`` with the int8 copy everywhere (features for training and
-scoring alike).
+Times one instruction through the offline MiniLM-L6 (the prediction path's text encoder) in
+float32 on one thread (what ``Predictor`` uses) and on two, and through two cheaper copies: in
+bfloat16 (``Predictor``'s default on CPUs with native bfloat16) and int8
+(``torch.ao.quantization.quantize_dynamic`` on its Linear layers), with how far each copy's token
+embeddings move from the float32 ones that every checkpoint was trained on.  With ``--score
+CHECKPOINT DATASET`` it then scores the checkpoint on the dataset (``mtcm eval --split all``)
+with ``--form``'s text features (cached under their own key) beside the float32 ones: what using
+that form at prediction time alone would cost in accuracy.  With ``--mtcm ARGS`` it runs ``mtcm
+ARGS`` with ``--form`` everywhere (features for training and scoring alike).
 """
 from __future__ import annotations
 
