@@ -56,10 +56,13 @@ def test_nothing_points_outside_the_repository():
     assert found == []
 
 
-def test_user_docs_name_no_work_session():
-    session = re.compile(r"\b[Ss]essions? \d+")
-    found = [f"{p.name}: {m.group()}" for p in doc_files()
-             for m in session.finditer(p.read_text(encoding="utf-8"))]
+def test_no_doc_or_evidence_names_a_work_session():
+    """README, docs/ and every tracked text beside them: benchmarks' results and READMEs too."""
+    session = re.compile(r"\b[Ss]essions? \d+|\b(this|last|previous|next|a later) session\b")
+    texts = {*doc_files(), *(ROOT / n for n in tracked()
+                             if n.endswith((".md", ".txt", ".csv")) and (ROOT / n).is_file())}
+    found = [f"{p.relative_to(ROOT)}: {m.group()}" for p in sorted(texts)
+             for m in session.finditer(p.read_text(encoding="utf-8", errors="ignore"))]
     assert found == []
 
 

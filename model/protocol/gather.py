@@ -1,7 +1,7 @@
 """One protocol's tables from the results of several: ``mtcm tables``.
 
 A five-seed protocol on ds3000 + ds1000x6 is some fifteen hours of runs, so it is made in parts:
-seeds on different machines or sessions, a variant added later, a run's checkpoints gone with a
+seeds on different machines or days, a variant added later, a run's checkpoints gone with a
 machine and only its row left in a CSV.  Gathering the runs/ folders and rerunning ``mtcm
 experiment`` needs every run's checkpoint; this needs only the rows.  It refuses what would make
 one table of different things: rows of different test splits (their instruction counts differ),
