@@ -86,7 +86,7 @@ def _child_scene(kind: str, scenes: int) -> dict:
                 continue
             spec = catalogue.sample_object(rng, max_length=0.13,
                                            categories=mesh_cats if kind == "mesh" else proc_cats)
-            if (spec.model.startswith(("libero:", "pybullet_data:"))) == (kind == "mesh"):
+            if (spec.model.startswith(("libero:", "myosuite:", "pybullet_data:"))) == (kind == "mesh"):
                 specs.append(spec)
         p.resetSimulation(physicsClientId=cid)
         p.setGravity(0, 0, -9.81, physicsClientId=cid)

@@ -44,6 +44,15 @@ class Heads(nn.Module):
         return {a: head(f) for a, head in self.heads.items()}  # (N, classes) each
 
 
+UNLABELLED = {None, "", "unknown"}  # mtcm import-pfnpic writes "unknown": PFN-PIC names neither
+
+
+def labels(o: dict) -> dict | None:
+    """An object's {attribute: value}, or None where it lacks one (an imported PFN-PIC object)."""
+    got = {a: o.get(a) for a in ATTRIBUTES}
+    return None if UNLABELLED & set(got.values()) else got
+
+
 def labelled_crops(roots, splits=("train", "val")):
     """(split, crop, {attribute: value}) for every object of the splits' scenes that has all
     ATTRIBUTES, and how many objects those scenes hold."""
@@ -56,8 +65,8 @@ def labelled_crops(roots, splits=("train", "val")):
                        for o in s["objects"]}
             for key, crop in store._crops(None, scenes):
                 split, o = objects[key]
-                if all(o.get(a) for a in ATTRIBUTES):
-                    yield split, crop, {a: o[a] for a in ATTRIBUTES}
+                if labels(o):
+                    yield split, crop, labels(o)
     return crops(), sum(len(s["objects"]) for scenes in chosen for s in scenes)
 
 
@@ -169,7 +178,8 @@ def adapt_vision(roots, out: str | Path, cfg: AdaptConfig = AdaptConfig(),
             row.update({f"val_{a}": acc for a, acc in val.items()})
         history.append(row)
         if progress:
-            print(f"adapt epoch {epoch + 1}: " + ", ".join(f"{k} {v:.4g}" for k, v in row.items()
+            shown = {k: "n/a" if v is None else format(v, ".4g") for k, v in row.items()}
+            print(f"adapt epoch {epoch + 1}: " + ", ".join(f"{k} {v}" for k, v in shown.items()
                                                        if k != "epoch"))
     adapter.net.eval()
     tmp = out.with_name(out.name + ".tmp")
@@ -192,5 +202,6 @@ def score(adapter: Adapter, heads: Heads, X: torch.Tensor, Y: torch.Tensor) -> d
     for n, a in enumerate(ATTRIBUTES):
         pred = torch.cat([lg[a] for lg in logits]).argmax(1)
         known = Y[:, n] >= 0
-        out[a] = float((pred[known] == Y[known, n]).float().mean()) if known.any() else float("nan")
+        # None, not NaN, where no val object has a value the train split taught: JSON has no NaN.
+        out[a] = float((pred[known] == Y[known, n]).float().mean()) if known.any() else None
     return out

@@ -27,8 +27,10 @@ def _train(args) -> int:
     from .train import train
     model_kw, train_kw = _model_kw(args)
     cfg = preset(args.preset, variant=args.variant, norm=args.norm, **model_kw)
+    auto = args.backbone == "efficientnet-lite0" and args.vision_weights is None
     tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, seed=args.seed,
                        patience=args.patience, delta_c=args.delta_c, float64=args.float64,
+                       adapt_vision=auto if args.adapt_vision is None else args.adapt_vision,
                        **train_kw)
     result = train(args.datasets, cfg, tcfg, args.out, progress=not args.quiet, resume=args.resume,
                    checkpoint_seconds=args.checkpoint_minutes * 60 or None)
@@ -48,8 +50,7 @@ def _eval(args) -> int:
     if args.json:
         print(json.dumps(res, indent=2))
         return 0
-    print(f"{args.split or 'all'}: n={res['n']}  top-1 {res['top1']:.4f}  "
-          f"source {res['source']:.4f}")
+    print(f"{args.split or 'all'}: n={res['n']}  top-1 {res['top1']:.4f}  source {res['source']:.4f}")
     for group in ("by_layout", "by_origin", "by_tag"):
         print(f"{group.replace('_', ' ')}:")
         for k, v in res[group].items():
@@ -145,7 +146,7 @@ def _adapt(args) -> int:
                           progress=not args.quiet)
     last = report["history"][-1]
     val = ", ".join(f"{a} {last[f'val_{a}']:.3f}" for a in ("category", "color")
-                    if f"val_{a}" in last)
+                    if last.get(f"val_{a}") is not None)
     print(f"mtcm adapt-vision: {report['objects']['train']} train objects, {cfg.epochs} epochs"
           f"{'; val ' + val if val else ''}; wrote {args.out} (train with --vision-weights "
           f"{args.out})")
@@ -367,6 +368,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--float64", action="store_true",
                    help="train in double precision, for exact 1- vs N-process comparisons "
                    "(default: float32)")
+    p.add_argument("--adapt-vision", action=argparse.BooleanOptionalAction, default=None,
+                   dest="adapt_vision", help="first fine-tune the vision encoder on the "
+                   "datasets' object labels, into OUT/vision-adapted.pth, as `mtcm adapt-vision` "
+                   "with its defaults and --seed, starting from --vision-weights if given "
+                   "(default: on, unless --vision-weights or --backbone resnet50 is given)")
     p.add_argument("--quiet", action="store_true", help=QUIET)
     p.set_defaults(fn=_train)
     for name, fn, what in (("eval", _eval, "top-1 target and source accuracy, per tag and origin"),

@@ -146,6 +146,11 @@ class TrainConfig:
     backbone: str = "efficientnet-lite0"  # or "resnet50" (the paper's), with vision_weights
     vision_weights: str | None = None  # a torchvision ResNet-50 state dict file
     float64: bool = False  # double precision: only for exact 1- vs N-process comparisons
+    # Fine-tune EfficientNet-Lite0 on the training datasets' object labels first (model.adapt,
+    # AdaptConfig's defaults and this run's seed), into the run folder, and train on its
+    # features.  Off here, so that a protocol run is the paper's frozen ImageNet encoder unless
+    # asked; `mtcm train` turns it on (docs/model.md, "Training").
+    adapt_vision: bool = False
 
     def __post_init__(self):
         # A run of no epochs, no batch or no patience would load every feature first and then

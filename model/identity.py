@@ -60,6 +60,11 @@ def sidecar(checkpoint, ck: dict, cfg, tcfg, root, run: str, split: str | None,
             "checkpoint": {"path": str(Path(checkpoint).resolve()),
                            "sha256": file_sha256(checkpoint)},
             "variant": cfg.variant, "seed": tcfg.seed,
+            # The checkpoint's digest does not cover the vision weights it points to.
+            "vision": {"backbone": tcfg.backbone, "adapted": bool(tcfg.adapt_vision),
+                       "weights": ({"path": str(Path(tcfg.vision_weights).resolve()),
+                                    "sha256": file_sha256(tcfg.vision_weights)}
+                                   if tcfg.vision_weights else None)},
             "epoch": int(ck.get("epoch", len(history) - 1)) + 1,
             "epochs_trained": len(history), "epochs_max": tcfg.epochs,
             "best_val_top1": ck.get("best"),

@@ -4,9 +4,10 @@ from __future__ import annotations
 import math
 import os
 import random
+import sys
 import time
 from collections import Counter, defaultdict
-from dataclasses import asdict, fields
+from dataclasses import asdict, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -136,6 +137,36 @@ def encoder_kw(tcfg: TrainConfig) -> dict:
             "vision_weights": tcfg.vision_weights}
 
 
+ADAPTED = "vision-adapted.pth"  # the run folder's adapted encoder (TrainConfig.adapt_vision)
+
+
+def adapted(roots, tcfg: TrainConfig, out: Path, progress: bool = True) -> TrainConfig:
+    """``tcfg`` with ``vision_weights`` set to an encoder adapted on ``roots`` (``ADAPTED`` in
+    the run folder, made with the run's seed, or kept from a run that stopped after making it).
+    The checkpoint records its absolute path; ``load_checkpoint`` finds it beside the checkpoint
+    of a run folder that moved."""
+    from .adapt import adapt_vision, labels
+    from .config import AdaptConfig
+    if tcfg.backbone != "efficientnet-lite0":
+        raise ValueError(f"adapting the vision encoder needs --backbone efficientnet-lite0, not "
+                         f"{tcfg.backbone} (or train with --no-adapt-vision)")
+    path = (out / ADAPTED).resolve()
+    labelled = sum(labels(o) is not None for root in roots
+                   for sc in Dataset(root).scenes() if sc["split"] == "train"
+                   for o in sc["objects"])
+    if not path.is_file() and not labelled:  # PFN-PIC's objects carry no labels
+        print("mtcm train: no object in the train splits names its category and colour, so the "
+              "vision encoder stays ImageNet's", file=sys.stderr)
+        return replace(tcfg, adapt_vision=False)
+    if not path.is_file():
+        if distributed()[0] > 1:  # every rank would write the same file
+            raise ValueError("distributed training does not adapt the vision encoder: run `mtcm "
+                             "adapt-vision DATASET... --out FILE` first and train with "
+                             "--vision-weights FILE --no-adapt-vision")
+        adapt_vision(roots, path, AdaptConfig(seed=tcfg.seed), tcfg.vision_weights, progress)
+    return replace(tcfg, vision_weights=str(path))
+
+
 def fit_dims(cfg: ModelConfig, sets: list[FeatureSet]) -> ModelConfig:
     """The network's input widths from the features themselves (MiniLM 384 or bert-large 1024;
     EfficientNet-Lite0 1280 + 64 or ResNet-50 2048 + 64; context 112 or 1024 channels)."""
@@ -165,6 +196,8 @@ def train(roots: list[str], cfg: ModelConfig, tcfg: TrainConfig, out: str | Path
     --jobs``)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    if tcfg.adapt_vision and sets is None:
+        tcfg = adapted(roots, tcfg, out, progress)
     sets = sets or load_sets(roots, tcfg.delta_c, progress, **encoder_kw(tcfg))
     # Seed after the features: building a cache loads encoders, which draws from torch's RNG,
     # and a run must not depend on whether its features were cached already.
@@ -330,8 +363,13 @@ def load_checkpoint(path):
     model, _ = build(cfg)
     model.load_state_dict(ck["model"])
     model.eval()
-    return model, cfg, TrainConfig(**{k: tuple(v) if isinstance(v, list) else v
-                                      for k, v in ck["train"].items()}), ck
+    tcfg = TrainConfig(**{k: tuple(v) if isinstance(v, list) else v
+                          for k, v in ck["train"].items()})
+    beside = Path(path).parent / ADAPTED
+    if tcfg.vision_weights and not Path(tcfg.vision_weights).is_file() and beside.is_file() \
+            and Path(tcfg.vision_weights).name == ADAPTED:  # the run folder moved
+        tcfg = replace(tcfg, vision_weights=str(beside))
+    return model, cfg, tcfg, ck
 
 
 def predict(checkpoint, root, run: str, split: str | None = "test", progress: bool = True) -> Path:

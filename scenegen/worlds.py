@@ -27,7 +27,7 @@ class World:
     shadows: bool  # default of --shadows
     catalogue: str  # module with sample_object(rng, max_length) and catalogue_info()
     # Categories a scene draws its objects from, as a share of its object count (None: all
-    # of them).  With 77 categories a target would seldom have kin of its own kind, and an
+    # of them).  With 85 categories a target would seldom have kin of its own kind, and an
     # instruction seldom need more than its noun; a pool of half the count gives most objects
     # a namesake, as in PFN-PIC's boxes, while the dataset still covers every category.
     kin_share: float | None = None
@@ -73,9 +73,9 @@ WORLDS: dict[str, World] = {w.name: w for w in [
                 "rooms of 2-5 objects on 5 kinds of furniture",
           room_objects=(2, 5), room_sources=(2, 5), shadows=False,
           catalogue="scenegen.catalogue"),
-    World("v2", "textured meshes (the LIBERO asset packages with fetchlab[assets], and "
-                "pybullet_data) beside procedural daily objects, rooms of 5-15 "
-                "objects on 9 kinds of furniture, textured floors and walls, varied lights",
+    World("v2", "textured meshes (the LIBERO and MyoSuite asset packages with "
+                "fetchlab[assets], and pybullet_data) beside procedural daily objects, rooms of "
+                "5-15 objects on 9 kinds of furniture, textured floors and walls, varied lights",
           room_objects=(5, 15), room_sources=(2, 5), shadows=False,
           catalogue="scenegen.assets.catalogue", kin_share=0.5, mesh_weight=2.0,
           compound_bodies=True),

@@ -61,7 +61,9 @@ def test_report_names_what_it_learned(adapted):
     assert len(losses) == 3 and losses[-1] < losses[0]  # it learns the train crops
     assert report["config"]["seed"] == 0 and report["objects"]["train"] > 20
     assert set(report["vocab"]) == {"category", "color"}
-    assert all(0.0 <= report["history"][-1][f"val_{a}"] <= 1.0 for a in ("category", "color"))
+    # A number, or null where no val object has a value the train split has (JSON has no NaN).
+    val = [report["history"][-1][f"val_{a}"] for a in ("category", "color")]
+    assert all(v is None or 0.0 <= v <= 1.0 for v in val) and any(v is not None for v in val)
 
 
 def test_same_seed_same_weights_other_seed_other_weights(tiny, adapted, tmp_path, mtcm_cli):
