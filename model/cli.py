@@ -27,7 +27,8 @@ def _train(args) -> int:
     from .train import train
     model_kw, train_kw = _model_kw(args)
     cfg = preset(args.preset, variant=args.variant, norm=args.norm, **model_kw)
-    auto = args.backbone == "efficientnet-lite0" and args.vision_weights is None
+    auto = (args.backbone == "efficientnet-lite0" and args.vision_weights is None  # and 1 process
+            and __import__("os").environ.get("WORLD_SIZE", "1") == "1")
     tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, seed=args.seed,
                        patience=args.patience, delta_c=args.delta_c, float64=args.float64,
                        adapt_vision=auto if args.adapt_vision is None else args.adapt_vision,
@@ -372,7 +373,7 @@ def parser() -> argparse.ArgumentParser:
                    dest="adapt_vision", help="first fine-tune the vision encoder on the "
                    "datasets' object labels, into OUT/vision-adapted.pth, as `mtcm adapt-vision` "
                    "with its defaults and --seed, starting from --vision-weights if given "
-                   "(default: on, unless --vision-weights or --backbone resnet50 is given)")
+                   "(default: on, unless --vision-weights, --backbone resnet50 or torchrun)")
     p.add_argument("--quiet", action="store_true", help=QUIET)
     p.set_defaults(fn=_train)
     for name, fn, what in (("eval", _eval, "top-1 target and source accuracy, per tag and origin"),

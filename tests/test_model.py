@@ -457,7 +457,8 @@ def test_two_process_torchrun_equals_one_process(tiny, tmp_path):
     from pathlib import Path
     torchrun = Path(sys.executable).with_name("torchrun")
     common = [str(tiny), "--epochs", "3", "--batch-size", "16", "--norm", "layer",
-              "--dropout", "0", "--quiet", "--seed", "1", "--float64"]
+              "--dropout", "0", "--quiet", "--seed", "1", "--float64",
+              "--no-adapt-vision"]  # several processes do not adapt by default; one would
     one = subprocess.run([sys.executable, "-m", "model", "train", *common, "--out",
                           str(tmp_path / "one")], capture_output=True, text=True, timeout=600)
     assert one.returncode == 0, one.stderr[-2000:]
