@@ -75,12 +75,10 @@ def text_features_in(form: str):
         return f"{text_id}:{label}", vision_id
 
     def form_init(self, *args, **kw):
+        if form == "bfloat16":  # the encoder's own precision option
+            return init(self, *args, **{**kw, "precision": form})
         init(self, *args, **kw)
-        if form == "int8":
-            self.model = int8_copy(self.model)
-        else:
-            self.model.to(torch.bfloat16)
-            self.precision = form
+        self.model = int8_copy(self.model)
 
     features.FeatureStore._encoder_ids = form_ids
     encoders.TextEncoder.__init__ = form_init

@@ -65,8 +65,8 @@ def labelled_crops(roots, splits=("train", "val")):
                        for o in s["objects"]}
             for key, crop in store._crops(None, scenes):
                 split, o = objects[key]
-                if labels(o):
-                    yield split, crop, labels(o)
+                if (known := labels(o)) is not None:
+                    yield split, crop, known
     return crops(), sum(len(s["objects"]) for scenes in chosen for s in scenes)
 
 

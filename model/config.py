@@ -10,6 +10,7 @@ LR_SCHEDULES = ("constant", "cosine")
 # The dtypes the text encoder can run in (model/encoders.py); float32 is what features are made in.
 TEXT_PRECISIONS = ("float32", "bfloat16")
 
+
 @dataclass(frozen=True)
 class ModelConfig:
     variant: str = "full"  # mtcm = no attention branches; the paper's ablation adds LAB, TAB, nCAB
