@@ -85,8 +85,11 @@ def pybullet_data_path() -> Path:
 @functools.lru_cache(maxsize=None)
 def mesh_vertices(rel: str) -> np.ndarray:
     """Vertex positions of an OBJ file in pybullet_data, or at an absolute path (parsed once per
-    machine: scenegen/cache.py)."""
+    machine: scenegen/cache.py); an STL (world v2's untextured asset meshes) gives its corners."""
     from . import cache
+    if str(rel).lower().endswith(".stl"):
+        from .assets.objfile import read_stl
+        return read_stl(pybullet_data_path() / rel)
     return cache.derived_array(pybullet_data_path() / rel, "obj-vertices-v1", _parse_vertices)
 
 

@@ -27,7 +27,7 @@ class World:
     shadows: bool  # default of --shadows
     catalogue: str  # module with sample_object(rng, max_length) and catalogue_info()
     # Categories a scene draws its objects from, as a share of its object count (None: all
-    # of them).  With 85 categories a target would seldom have kin of its own kind, and an
+    # of them).  With a hundred categories a target would seldom have kin of its own kind, and an
     # instruction seldom need more than its noun; a pool of half the count gives most objects
     # a namesake, as in PFN-PIC's boxes, while the dataset still covers every category.
     kin_share: float | None = None

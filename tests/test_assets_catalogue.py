@@ -21,7 +21,8 @@ from scenegen.catalogue import PALETTE
 MIN_CATEGORIES = 60  # the issue's target
 SHAPE_WORDS = {"round", "tall", "flat", "box-shaped", "cylindrical", "long", "thin", "small",
                "hollow", "with a handle", "bottle-shaped", "squeezy", "soft", "studded", "cubic",
-               "spherical", "curved", "oval", "pointed", "rounded", "with wheels"}
+               "spherical", "curved", "oval", "pointed", "rounded", "with wheels", "with a spout",
+               "with wings", "with a stem"}
 
 
 def test_the_model_table_is_what_the_installed_packages_say():
@@ -56,8 +57,9 @@ def test_libero_scales_come_from_the_xml():
 def test_myosuite_ycb_objects_come_from_their_xml():
     """One visual part each (class ycb_viz; not the mustard's or drill's collision mesh), the
     XML's texture, sizes in metres, upright, and a yaw that squares the pudding box up."""
-    rows = {m.id.split("/")[-1]: m for m in library.table() if m.source == "myosuite"}
-    assert len(rows) == 10 and all(m.id.startswith("myosuite:YCB_sim/") for m in rows.values())
+    rows = {m.id.split("/")[-1]: m for m in library.table()
+            if m.id.startswith("myosuite:YCB_sim/")}
+    assert len(rows) == 10 and not any(m.tint for m in rows.values())
     for name, m in rows.items():
         assert m.parts == ({"mesh": f"meshes/{name}.msh", "scale": [1.0, 1.0, 1.0],
                             "texture": f"textures/{name}.png", "rgba": [1.0, 1.0, 1.0, 1.0]},)
@@ -67,6 +69,52 @@ def test_myosuite_ycb_objects_come_from_their_xml():
     assert cracker.extent[2] == max(cracker.extent) and 0.2 < cracker.native_length < 0.23
     assert drill.extent[2] == min(drill.extent)  # it rests on its side
     assert abs(pudding.extent[0] - 0.113) < 0.003 and abs(pudding.extent[1] - 0.09) < 0.003
+
+
+def test_myosuite_general_objects_are_the_visual_stl_in_metres_and_tinted():
+    """object_sim: the ``<name>_visual`` geom's STL (not the convex contact pieces), no texture,
+    real sizes, lying the natural way (the phone flat, the torch and toothpaste down), each a
+    distinct geometry (the package's duplicate files are left out), and a licence note that
+    says when a model's XML has no header."""
+    rows = {m.id.split("/")[-1]: m for m in library.table()
+            if m.id.startswith("myosuite:object_sim/")}
+    assert len(rows) >= 30 and all(m.tint for m in rows.values())
+    assert len({m.geometry_key for m in rows.values()}) == len(rows)
+    for name, m in rows.items():
+        assert m.parts == ({"mesh": f"{name}/{name}.stl", "scale": [1.0, 1.0, 1.0],
+                            "texture": None, "rgba": [1.0, 1.0, 1.0, 1.0]},)
+        assert 0.05 < m.native_length < 0.25, name
+        assert m.licence["package"] == "Apache 2.0" and "Apache License" in m.licence["package_note"]
+        assert m.licence["origin"].startswith("general objects")
+    assert "carries no licence header" in rows["apple"].licence["package_note"]
+    assert "Copyright 2019 Vikash Kumar" in rows["mug"].licence["package_note"]
+    phone, torch_, paste = rows["phone"], rows["flashlight"], rows["toothpaste"]
+    assert phone.extent[2] == min(phone.extent) and torch_.extent[2] < torch_.extent[0]
+    assert paste.extent[2] == min(paste.extent)
+    assert rows["wineglass"].extent[2] == max(rows["wineglass"].extent)  # standing on its foot
+
+
+def test_a_tinted_mesh_is_drawn_in_its_categorys_colours_and_named_by_its_pixels():
+    """Like a builder: the colour comes from the category's list (from the rng), the body shows
+    it, and the rendered pixels get the same name back under the colour rule."""
+    from scenegen.assets.colours import dominant_colours, render_pixels
+    tinted = [m for c in world_categories().values() for m in c.models if m.tinted]
+    assert tinted and all(m.colours == catalogue.tint_colours(m.category) for m in tinted)
+    teapot = next(m for m in tinted if m.id.endswith("/teapot"))
+    seen, cid = set(), p.connect(p.DIRECT)
+    try:
+        for seed in range(40):
+            spec = sample_object(np.random.default_rng(seed), categories=("teapot",))
+            if spec.model != teapot.id:
+                continue
+            assert spec.colors == (spec.color,) and spec.color in teapot.colours
+            if spec.color not in seen:
+                seen.add(spec.color)
+                shares = dominant_colours(render_pixels(cid, spec.parts, spec.extent))
+                assert shares[0][0] == spec.color, (spec.color, shares)
+    finally:
+        p.disconnect(physicsClientId=cid)
+    assert len(seen) >= 3
 
 
 def test_all_models_are_available_with_the_extra_and_none_needs_a_download():
@@ -98,8 +146,12 @@ def test_grouping_of_numbered_packages_in_the_description():
 
 
 def test_every_category_has_synonyms_a_realistic_size_range_and_shape_words():
+    from scenegen.language.realise import SIZE_WORDS
+    size_words = {w for words in SIZE_WORDS.values() for w in words}
     for name, cat in world_categories().items():
         assert len(cat.synonyms) >= 1 and all(s.strip() for s in cat.synonyms), name
+        # A size word in a name ("little clock") would state a size the object may not have.
+        assert not {w for s in cat.synonyms for w in s.split()} & size_words, name
         assert len(set(cat.synonyms)) == len(cat.synonyms), name
         lo, hi = cat.length
         assert 0.01 <= lo < hi <= 0.45, name

@@ -103,6 +103,9 @@ def test_every_mesh_model_has_committed_colours():
     from scenegen.assets.library import available
     table = colour_table()
     for m in available():
+        if m.tint:  # drawn in its category's colours: tests/test_assets_catalogue.py
+            assert m.id not in table
+            continue
         row = table[m.id]
         assert row["colors"] and set(row["colors"]) <= set(PALETTE)
         shares = dict(row["shares"])

@@ -45,7 +45,8 @@ def _spec(category: str, model_part: str | None = None, seed: int = 0):
     ("calculator", None),  # procedural: a body and its keys, 14 parts in two colours
     ("ketchup", "/ketchup"),  # a textured mesh whose .mtl names its image
     ("ketchup", "blue_ketchup"),  # a mesh drawn in a flat colour
-    ("duck", None),  # pybullet_data's duck, tinted one colour
+    ("duck", "v1:duck"),  # pybullet_data's duck, tinted one colour
+    ("teapot", None),  # MyoSuite's untextured STL teapot, tinted one colour
     ("moka_pot", None),  # a multi-part mesh whose extra parts are visual only
 ])
 def test_a_compound_body_looks_like_the_chain_of_links_it_replaces(cid, category, model):
@@ -58,7 +59,7 @@ def test_a_compound_body_looks_like_the_chain_of_links_it_replaces(cid, category
         p.removeBody(uid, physicsClientId=cid)
     (rgb_l, ids_l, uid_l), (rgb_c, ids_c, uid_c) = images
     own_l, own_c = ids_l == uid_l, ids_c == uid_c
-    assert own_l.sum() > 100
+    assert own_l.sum() > 60  # in view: a 6 cm duck covers about 90 of the 4,096 pixels
     assert (own_l == own_c).mean() > 0.995  # the same silhouette
     both = own_l & own_c
     assert np.abs(rgb_l[both] - rgb_c[both]).mean() < 2.0  # the same colours and textures

@@ -5,7 +5,9 @@ models of models.json that are installed (library.available()).  ``sample_object
 order: the category (uniform), the model (uniform within the category), the length (uniform
 over the category's range, capped at ``max_length``), then for a builder its colour (uniform
 among the category's colours, with world v1's jitter) and its proportions; a mesh model's colours
-are its entry in colours.json, computed from its rendered pixels.  Every draw comes from the
+are its entry in colours.json, computed from its rendered pixels, except that a tinted mesh
+(an untextured model the package gives no real colour) is drawn like a builder, in one of its
+category's colours.  Every draw comes from the
 Generator passed in.  World v1's catalogue (scenegen/catalogue.py) is untouched by all this.
 """
 from __future__ import annotations
@@ -36,8 +38,12 @@ class Model:
     id: str
     category: str
     build: Callable | None = None
-    colours: tuple[str, ...] = ()  # a builder's palette colours
+    colours: tuple[str, ...] = ()  # a builder's or a tinted mesh's palette colours
     mesh: library.MeshModel | None = None
+
+    @property
+    def tinted(self) -> bool:
+        return self.mesh is not None and self.mesh.tint
 
     @property
     def kind(self) -> str:
@@ -76,11 +82,23 @@ def world_categories() -> dict[str, Category]:
     return categories_with(library.available())
 
 
+def tint_colours(name: str) -> tuple[str, ...]:
+    """The colours a category's tinted meshes are drawn in: its ``colours``, else world v1's list
+    for a category built by world v1."""
+    row = category_table()[name]
+    if "colours" in row:
+        return tuple(row["colours"])
+    if "v1" in row.get("builders", []):
+        return tuple(v1.CATEGORIES[name].colours)
+    raise ValueError(f"category {name} has tinted meshes but no colours in categories.toml")
+
+
 def categories_with(mesh_models) -> dict[str, Category]:
     """The categories that the builders and these mesh models fill."""
     meshes: dict[str, list[Model]] = {}
     for m in mesh_models:
-        meshes.setdefault(m.category, []).append(Model(m.id, m.category, mesh=m))
+        colours = tint_colours(m.category) if m.tint else ()
+        meshes.setdefault(m.category, []).append(Model(m.id, m.category, colours=colours, mesh=m))
     out = {}
     for name, row in category_table().items():
         models = tuple(_builder_models(name, row) + meshes.get(name, []))
@@ -96,11 +114,12 @@ def colour_table() -> dict[str, dict]:
     return json.loads(COLOURS.read_text(encoding="utf-8"))["models"]
 
 
-def mesh_parts(model: library.MeshModel, length: float) -> list[Part]:
+def mesh_parts(model: library.MeshModel, length: float, tint=None) -> list[Part]:
     """The parts of a mesh model scaled so its longest side is ``length``, centred on its box.
 
     The first part carries a box collision shape of the whole object (cheap and stable to
-    settle); the others are visual only.  Textured parts keep their .mtl texture.
+    settle); the others are visual only.  Textured parts keep their .mtl texture; ``tint``
+    (an RGBA) colours the untextured ones instead of the table's RGBA.
     """
     k = length / model.native_length
     paths = library.prepared_parts(model.id)
@@ -110,7 +129,8 @@ def mesh_parts(model: library.MeshModel, length: float) -> list[Part]:
     for i, (part, path) in enumerate(zip(model.parts, paths)):
         textured = part["texture"] is not None
         parts.append(Part("mesh", tuple(float(s) * k for s in part["scale"]),
-                          (1.0, 1.0, 1.0, 1.0) if textured else tuple(part["rgba"]), offset,
+                          (1.0, 1.0, 1.0, 1.0) if textured else tuple(tint or part["rgba"]),
+                          offset,
                           model.orientation, str(path), None, half if i == 0 else None,
                           "mtl" if textured else None))
     return parts
@@ -132,6 +152,10 @@ def sample_object(rng: np.random.Generator, max_length: float | None = None,
         colour = str(rng.choice(model.colours))
         asset, parts = model.build(cat, rng, length, colour, _rgba(rng, colour))
         colors = part_colours(parts, colour)
+    elif model.tinted:
+        colour = str(rng.choice(model.colours))
+        asset, parts = model.id, mesh_parts(model.mesh, length, _rgba(rng, colour))
+        colors = (colour,)
     else:
         colors = tuple(colour_table()[model.id]["colors"])
         colour, asset, parts = colors[0], model.id, mesh_parts(model.mesh, length)
@@ -169,6 +193,7 @@ def catalogue_info(mesh_models=None) -> dict:
         "distinct_models": len({m.mesh.look_key for m in meshes}) + len(models) - len(meshes),
         "mesh_models": len(meshes),
         "textured_mesh_models": sum(any(p["texture"] for p in m.mesh.parts) for m in meshes),
+        "tinted_mesh_models": sum(m.tinted for m in meshes),
         "distinct_geometries": len({m.mesh.geometry_key for m in meshes}),
         "procedural_models": len(models) - len(meshes),
         "categories_in_table": len(category_table()),

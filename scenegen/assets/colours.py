@@ -236,7 +236,8 @@ def compute(model_ids=None) -> dict:
     from .library import available
     cid = p.connect(p.DIRECT)
     try:
-        ids = model_ids or [m.id for m in available()]
+        # A tinted mesh carries the colour it is drawn in, as a builder does: nothing to compute.
+        ids = model_ids or [m.id for m in available() if not m.tint]
         return {mid: model_colours(cid, mid) for mid in ids}
     finally:
         p.disconnect(physicsClientId=cid)

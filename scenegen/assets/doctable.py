@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from . import library
-from .catalogue import catalogue_info, category_table, colour_table, world_categories
+from .catalogue import catalogue_info, category_table, colour_table, tint_colours, world_categories
 
 
 def counts_table() -> str:
@@ -23,6 +23,8 @@ def counts_table() -> str:
             ("distinct models (geometry and texture)", info["distinct_models"]),
             ("mesh models", info["mesh_models"]),
             ("of which textured", info["textured_mesh_models"]),
+            ("of which tinted (untextured, drawn in their category's colours)",
+             info["tinted_mesh_models"]),
             ("distinct mesh geometries", info["distinct_geometries"]),
             ("procedural models (one per builder)", info["procedural_models"])]
     return "\n".join(["| what | count |", "|---|---:|"] + [f"| {a} | {b} |" for a, b in rows])
@@ -47,7 +49,9 @@ def models_table() -> str:
     out = ["| model | category | colours | package | origin (as the package names it) |",
            "|---|---|---|---|---|"]
     for m in library.table():
-        out.append(f"| `{m.id}` | `{m.category}` | {'+'.join(colours[m.id]['colors'])} | "
+        names = (f"tinted: {' / '.join(tint_colours(m.category))}" if m.tint
+                 else "+".join(colours[m.id]["colors"]))
+        out.append(f"| `{m.id}` | `{m.category}` | {names} | "
                    f"{m.dist} {m.version} ({m.licence['package']}) | {m.licence['origin']} |")
     return "\n".join(out)
 

@@ -5,7 +5,8 @@ the table was made from (``importlib.metadata``); nothing is ever downloaded.  B
 first built, ``prepared_parts`` makes a small derived copy of it in a local cache folder (once
 per machine, about 20 s for all models): the mesh is linked (or copied with a material named,
 where it names none), its .mtl is written to name the texture the package's XML uses, and
-textures over ``MAX_TEXTURE`` pixels a side are shrunk.  Why: PyBullet caches a texture named
+textures over ``MAX_TEXTURE`` pixels a side are shrunk (an untextured STL is used where the
+package put it).  Why: PyBullet caches a texture named
 by a .mtl for the life of the process (p.loadTexture decodes it again on every scene), and a
 4096-pixel texture costs 48 MB and tens of milliseconds per body even when cached, for no
 visible gain in a 640 x 480 image where an object covers a few thousand pixels.
@@ -47,6 +48,7 @@ class MeshModel:
     extent: tuple[float, float, float]
     geometry_key: str
     look_key: str
+    tint: bool = False  # drawn in one of its category's colours (sources.toml)
 
     @property
     def native_length(self) -> float:
@@ -59,7 +61,7 @@ def table() -> tuple[MeshModel, ...]:
     return tuple(MeshModel(r["id"], r["category"], r["source"], r["dist"], r["version"],
                            r["requires"], r["path"], r["licence"], tuple(r["orientation"]),
                            tuple(r["parts"]), tuple(r["centre"]), tuple(r["extent"]),
-                           r["geometry_key"], r["look_key"]) for r in rows)
+                           r["geometry_key"], r["look_key"], r.get("tint", False)) for r in rows)
 
 
 def _installed(dist: str) -> str | None:
@@ -121,6 +123,8 @@ def _shrunk_png(src: Path) -> bytes:
 
 def _prepare_part(model: MeshModel, index: int, part: dict) -> Path:
     src_obj = model_dir(model) / part["mesh"]
+    if src_obj.suffix == ".stl":  # untextured: PyBullet reads the package's STL as it is
+        return src_obj
     key = hashlib.sha256(f"{CACHE_VERSION}|{model.id}|{model.look_key}|{index}".encode()).hexdigest()[:20]
     out = cache_root() / key
     obj = out / Path(part["mesh"]).with_suffix(".obj").name

@@ -90,6 +90,28 @@ def msh_to_obj(path: Path, mtllib: str, material: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+@functools.lru_cache(maxsize=8)
+def read_stl(path: Path) -> np.ndarray:
+    """Triangle corners (3 per face, unshared) of a binary STL: an 80-byte header, a uint32 face
+    count, then per face a normal, three corners (float32) and a 2-byte attribute.  MyoSuite's
+    object meshes are all binary; an ASCII STL (which starts "solid" and says "facet") is read
+    too."""
+    data = Path(path).read_bytes()
+    if data[:5] == b"solid" and b"facet" in data[:512]:
+        corners = [line.split()[1:4] for line in data.decode("ascii", "replace").splitlines()
+                   if line.strip().startswith("vertex")]
+        return np.array(corners, dtype=np.float64).reshape(-1, 3)
+    (n,) = struct.unpack("<I", data[80:84])
+    if len(data) < 84 + 50 * n:
+        raise ValueError(f"{path}: binary STL says {n} faces but holds {(len(data) - 84) // 50}")
+    rows = np.frombuffer(data, dtype=np.dtype([("normal", "<f4", 3), ("corners", "<f4", 9),
+                                               ("attr", "<u2")]), count=n, offset=84)
+    return rows["corners"].reshape(-1, 3).astype(np.float64)
+
+
 def mesh_vertices_of(path: Path) -> np.ndarray:
-    """Vertex positions of an OBJ or a .msh file."""
-    return read_msh(Path(path))[0] if str(path).endswith(".msh") else obj_vertices(path)
+    """Vertex positions of an OBJ, a .msh or an STL file."""
+    name = str(path).lower()
+    if name.endswith(".msh"):
+        return read_msh(Path(path))[0]
+    return read_stl(Path(path)) if name.endswith(".stl") else obj_vertices(path)

@@ -3,8 +3,8 @@
     python -m scenegen.assets.sheet --out docs/img/catalogue.png
 
 Each tile is the object alone at its category's middle length, seen from 35 degrees above the
-horizon under a fixed light, labelled with its model and the colours it carries.  Builders are
-drawn in their first colour.  Deterministic: the same installed packages give the same picture.
+horizon under a fixed light, labelled with its model and the colours it carries.  Builders and
+tinted meshes are drawn in their first colour.  Deterministic: the same installed packages give the same picture.
 """
 from __future__ import annotations
 
@@ -30,6 +30,9 @@ def _label(model) -> str:
 
 def _parts(cat, model, rng):
     length = float(np.mean(cat.length))
+    if model.tinted:
+        colour = model.colours[0]
+        return mesh_parts(model.mesh, length, _rgba(rng, colour)), (colour,)
     if model.mesh is not None:
         return mesh_parts(model.mesh, length), tuple(colour_table()[model.id]["colors"])
     colour = model.colours[0]

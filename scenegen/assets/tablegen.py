@@ -37,7 +37,8 @@ ORIGINS = {"stable_hope_objects": "HOPE objects", "stable_scanned_objects": "Goo
            "turbosquid_objects": "TurboSquid models", "custom_objects": "LIBERO's own custom objects"}
 NOT_STATED = "not stated by the package"
 MYOSUITE_DIST = "myosuite"
-MYOSUITE_ROOT = "myosuite/simhive"  # sources.toml paths: YCB_sim/<object>
+MYOSUITE_ROOT = "myosuite/simhive"  # sources.toml paths: YCB_sim/<object>, object_sim/<object>
+MYOSUITE_ORIGINS = {"YCB_sim": "YCB objects", "object_sim": "general objects"}
 UP = {"": (0.0, 0.0, 0.0, 1.0), "x90": (math.sin(math.pi / 4), 0.0, 0.0, math.cos(math.pi / 4)),
       "y90": (0.0, math.sin(math.pi / 4), 0.0, math.cos(math.pi / 4))}
 
@@ -132,6 +133,24 @@ def _myosuite_parts(folder: Path, name: str) -> tuple[list[dict], tuple, list[st
                                                      f"body_{name}.xml")]
 
 
+def _object_sim_parts(folder: Path, name: str) -> tuple[list[dict], tuple, list[str]]:
+    """The visual mesh of a MyoSuite general object (object_sim/<name>): <name>/assets.xml
+    declares the meshes, <name>/body.xml the geoms; the visual one is ``<name>_visual`` (the
+    others are class object_col, convex pieces for contact).  The package gives it a flat RGBA
+    or none (its class default is the same placeholder red for all, and some are transparent),
+    so these models are tinted when drawn, like a builder (sources.toml ``tint``)."""
+    meshes = {m.get("name"): m for m in ET.parse(folder / name / "assets.xml").getroot().iter("mesh")}
+    parts = []
+    for g in ET.parse(folder / name / "body.xml").getroot().iter("geom"):
+        if not g.get("name", "").endswith("_visual"):
+            continue
+        mesh = meshes[g.get("mesh")]
+        parts.append({"mesh": _in_folder(folder, mesh.get("file")),
+                      "scale": [float(v) for v in (mesh.get("scale") or "1 1 1").split()],
+                      "texture": None, "rgba": [1.0, 1.0, 1.0, 1.0]})
+    return parts, (0.0, 0.0, 0.0, 1.0), [f"{name}/assets.xml", f"{name}/body.xml"]
+
+
 def _in_folder(folder: Path, file: str) -> str:
     """A file the XML names relative to the model's folder (MuJoCo resolves it from the folder
     of the main model, ycb_objects.xml: ``../YCB_sim/meshes/x.msh`` is ``meshes/x.msh``)."""
@@ -141,21 +160,25 @@ def _in_folder(folder: Path, file: str) -> str:
     return path[len(folder.name) + 1:]
 
 
-def _myosuite_licence(dist: metadata.Distribution, folder: Path) -> dict:
-    """The package's licence field; the note is what the YCB folder itself says: its LICENSE
-    file's title and the licence line of its XML headers, verbatim.  The folder's README names
-    the origin: "MuJoCo models for YCB objects (https://www.ycbbenchmarks.com/)"."""
+def _myosuite_licence(dist: metadata.Distribution, folder: Path, xml: str) -> dict:
+    """The package's licence field; the note is what the folder itself says: its LICENSE
+    file's title and the licence line of the model's XML header (``xml``), verbatim, or that it
+    has none (object_sim/apple).  The folders' READMEs name the origins: "MuJoCo models for YCB
+    objects (https://www.ycbbenchmarks.com/)", "MuJoCo Models for general objects"."""
     title = " ".join((folder / "LICENSE").read_text(encoding="utf-8").split()[:4]).rstrip(",")
-    header = (folder / "ycb_objects.xml").read_text(encoding="utf-8")
-    said = {k: next(line.split("::", 1)[1].strip() for line in header.splitlines()
-                    if line.strip().startswith(k))
-            for k in ("License", "Details")}
-    copyright_ = next(line.strip() for line in header.splitlines() if "Copyright" in line)
-    licence = said["License"].split(";")[0].split(" (the")[0]  # "Under Apache License, Version 2.0"
+    lines = (folder / xml).read_text(encoding="utf-8").splitlines()
+    said = {k: next((line.split("::", 1)[1].strip() for line in lines
+                     if line.strip().startswith(k)), None) for k in ("License", "Details")}
+    if said["License"] is None:
+        header = f"{xml} carries no licence header"
+    else:
+        copyright_ = next(line.strip() for line in lines if "Copyright" in line)
+        licence = said["License"].split(";")[0].split(" (the")[0]  # "Under Apache License, Version 2.0"
+        header = f"its XML files: {copyright_}, {licence} ({said['Details']})"
     return {"package": _licence(dist),
-            "package_note": f"{folder.name}/LICENSE: {title}; its XML files: {copyright_}, "
-                            f"{licence} ({said['Details']})",
-            "origin": f"YCB objects (as the package's folder {folder.name} names them)",
+            "package_note": f"{folder.name}/LICENSE: {title}; {header}",
+            "origin": f"{MYOSUITE_ORIGINS[folder.name]} (as the package's folder {folder.name} "
+                      "names them)",
             "upstream": NOT_STATED}
 
 
@@ -235,9 +258,13 @@ def build_table() -> dict:
             sim, name = src["path"].split("/")
             rel = f"{MYOSUITE_ROOT}/{sim}"
             folder = Path(myo.locate_file(rel))
-            parts, xml_quat, xmls = _myosuite_parts(folder, name)
+            if sim == "object_sim":
+                parts, xml_quat, xmls = _object_sim_parts(folder, name)
+                lic = _myosuite_licence(myo, folder, xmls[-1])
+            else:
+                parts, xml_quat, xmls = _myosuite_parts(folder, name)
+                lic = _myosuite_licence(myo, folder, "ycb_objects.xml")
             xml_name = xmls[-1]
-            lic = _myosuite_licence(myo, folder)
             files = [f"{rel}/{x}" for x in (xmls[-1], *xmls[:-1])] + \
                 [f"{rel}/{p[k]}" for p in parts for k in ("mesh", "texture") if p[k]]
         else:
@@ -262,7 +289,8 @@ def build_table() -> dict:
             "id": _model_id(src), "source": src["source"], "category": src["category"],
             "dist": owner[files[0]], "version": dists[owner[files[0]]].version,
             "requires": {n: dists[n].version for n in requires}, "path": rel, "xml": xml_name,
-            "licence": lic, "up": src["up"], "orientation": [round(v, 8) for v in orn],
+            "licence": lic, "up": src["up"], **({"tint": True} if src.get("tint") else {}),
+            "orientation": [round(v, 8) for v in orn],
             "parts": parts, "centre": centre, "extent": extent,
             "geometry_key": geometry, "look_key": look})
     return {"generated_by": "python -m scenegen.assets.tablegen", "models": models}

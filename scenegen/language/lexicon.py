@@ -52,6 +52,8 @@ SHAPE_WORD_NOUNS = {  # catalogue shape word -> shape nouns (and what each needs
     "bottle-shaped": [("bottle-shaped thing", _ANY)],
     "with a handle": [("thing with a handle", _ANY)], "squeezy": [("squeezy thing", _ANY)],
     "studded": [("studded piece", _ANY)], "with wheels": [("thing with wheels", _ANY)],
+    "with a spout": [("thing with a spout", _ANY)], "with wings": [("thing with wings", _ANY)],
+    "with a stem": [("thing with a stem", _ANY)],
 }
 SHAPE_NOUNS: dict[str, list[tuple[str, frozenset]]] = _ShapeNouns({
     "mug": [("thing with a handle", _ANY)],
