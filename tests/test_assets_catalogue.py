@@ -295,6 +295,21 @@ def test_a_default_install_has_the_builders_and_pybullets_own_meshes():
     assert info["category_ids"] == catalogue_info()["category_ids"]  # ids never depend on installs
 
 
+def test_categories_added_with_a_package_come_after_every_earlier_one():
+    """Earlier datasets keep their category ids: a category whose every model came with
+    myosuite's object_sim (added last) has a larger id than any category with another model,
+    and those with YCB models come after every category of the LIBERO packages and builders."""
+    ids = catalogue_info()["category_ids"]
+    origin = {}
+    for name, cat in world_categories().items():
+        kinds = {m.id.split("/")[0] if m.mesh is not None else "builder" for m in cat.models}
+        origin[name] = ("object_sim" if kinds == {"myosuite:object_sim"} else
+                        "ycb" if "myosuite:YCB_sim" in kinds and len(kinds) == 1 else "earlier")
+    for later, earlier in (("object_sim", {"earlier", "ycb"}), ("ycb", {"earlier"})):
+        assert min(ids[c] for c in origin if origin[c] == later) > \
+            max(ids[c] for c in origin if origin[c] in earlier), later
+
+
 def test_the_docs_tables_are_the_catalogues_data():
     from scenegen.assets import doctable
     doc = Path(__file__).resolve().parents[1] / "docs" / "catalogue.md"
