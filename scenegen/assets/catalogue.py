@@ -7,8 +7,8 @@ over the category's range, capped at ``max_length``), then for a builder its col
 among the category's colours, with world v1's jitter) and its proportions; a mesh model's colours
 are its entry in colours.json, computed from its rendered pixels, except that a tinted mesh
 (an untextured model the package gives no real colour) is drawn like a builder, in one of its
-category's colours.  Every draw comes from the
-Generator passed in.  World v1's catalogue (scenegen/catalogue.py) is untouched by all this.
+category's colours.  Every draw comes from the Generator passed in.  World v1's catalogue
+(scenegen/catalogue.py) is untouched by all this.
 """
 from __future__ import annotations
 

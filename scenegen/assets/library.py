@@ -6,10 +6,10 @@ first built, ``prepared_parts`` makes a small derived copy of it in a local cach
 per machine, about 20 s for all models): the mesh is linked (or copied with a material named,
 where it names none), its .mtl is written to name the texture the package's XML uses, and
 textures over ``MAX_TEXTURE`` pixels a side are shrunk (an untextured STL is used where the
-package put it).  Why: PyBullet caches a texture named
-by a .mtl for the life of the process (p.loadTexture decodes it again on every scene), and a
-4096-pixel texture costs 48 MB and tens of milliseconds per body even when cached, for no
-visible gain in a 640 x 480 image where an object covers a few thousand pixels.
+package put it).  Why: PyBullet caches a texture named by a .mtl for the life of the process
+(p.loadTexture decodes it again on every scene), and a 4096-pixel texture costs 48 MB and tens
+of milliseconds per body even when cached, for no visible gain in a 640 x 480 image where an
+object covers a few thousand pixels.
 """
 from __future__ import annotations
 
