@@ -40,16 +40,29 @@ def state(c):
     return r.get_json()
 
 
+def pickable_point(view, scene_id: str, object_id: str) -> tuple[float, float]:
+    """The point nearest an object's box centre that the app attributes to that object.  The app
+    takes the smallest candidate box containing a click, so a box's centre can lie in a smaller
+    neighbour's box (a flute lying across headphones): a careful subject clicks elsewhere."""
+    x, y, w, h = next(o["bbox"] for o in view.scenes[scene_id]["objects"]
+                      if o["object_id"] == object_id)
+    cx, cy = x + w / 2, y + h / 2
+    pixels = sorted(((x + i + 0.5, y + j + 0.5) for i in range(int(w)) for j in range(int(h))),
+                    key=lambda q: (q[0] - cx) ** 2 + (q[1] - cy) ** 2)
+    hit = next((q for q in [(cx, cy), *pixels] if view.pick(scene_id, *q) == object_id), None)
+    assert hit is not None, f"{object_id} of {scene_id} cannot be clicked: smaller boxes cover it"
+    return hit
+
+
 def point(app, s, target=True):
-    """The centre of the trial's target (or of another object)."""
+    """A point that clicks the trial's target (or another object): see pickable_point."""
     view = app.extensions["fetchlab_dataset"]
     row = db(app).execute("SELECT t.scene_id, t.target_id FROM trial_items t JOIN sessions s ON "
                           "s.id = t.session_id WHERE t.idx = ? ORDER BY s.created_at DESC LIMIT 1",
                           (s["idx"],)).fetchone()
     obj = next(o for o in view.scenes[row["scene_id"]]["objects"]
                if (o["object_id"] == row["target_id"]) == target)
-    x, y, w, h = obj["bbox"]
-    return x + w / 2, y + h / 2
+    return pickable_point(view, row["scene_id"], obj["object_id"])
 
 
 def empty_point(app, s):

@@ -16,12 +16,13 @@ def clicks(app, s, right: bool):
         "SELECT t.scene_id, t.target_id FROM trial_items t JOIN sessions s ON s.id = t.session_id "
         "WHERE t.idx = ? AND s.id = (SELECT id FROM sessions ORDER BY rowid DESC LIMIT 1)",
         (s["idx"],)).fetchone()
-    objs = app.extensions["fetchlab_dataset"].scenes[row["scene_id"]]["objects"]
+    from participant_helpers import pickable_point
+    view = app.extensions["fetchlab_dataset"]
+    objs = view.scenes[row["scene_id"]]["objects"]
     target = next(o for o in objs if o["object_id"] == row["target_id"])
     obj = target if right else max((o for o in objs if o is not target),
                                    key=lambda o: o["bbox"][2] * o["bbox"][3])
-    x, y, w, h = obj["bbox"]
-    return x + w / 2, y + h / 2
+    return pickable_point(view, row["scene_id"], obj["object_id"])
 
 
 def is_catch(app, s) -> bool:

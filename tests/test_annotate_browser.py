@@ -84,15 +84,17 @@ def test_annotator_writes_with_ctrl_enter_and_skips(server, browser):
 
 
 def click_target(page, act, ds, idx):
-    """Click the centre of trial idx's target, once the trial is painted."""
+    """Click trial idx's target (at the point pickable_point gives), once the trial is painted."""
+    from annotate.data import DatasetView
+    from participant_helpers import pickable_point
     row = act.db().execute("SELECT scene_id, target_id FROM trial_items WHERE idx = ? "
                            "ORDER BY rowid DESC LIMIT 1", (idx,)).fetchone()
     scene = Dataset(ds).scene_index()[row["scene_id"]]
-    x, y, w, h = next(o["bbox"] for o in scene["objects"] if o["object_id"] == row["target_id"])
+    x, y = pickable_point(DatasetView.load(ds), row["scene_id"], row["target_id"])
     page.wait_for_selector(f'#scene[data-ready="{idx}"]')
     box = page.locator("#scene").bounding_box()
     sx, sy = box["width"] / scene["width"], box["height"] / scene["height"]
-    page.mouse.click(box["x"] + (x + w / 2) * sx, box["y"] + (y + h / 2) * sy)
+    page.mouse.click(box["x"] + x * sx, box["y"] + y * sy)
 
 
 def test_subject_practice_trials_reload_and_debrief(server, browser):

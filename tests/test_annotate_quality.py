@@ -15,6 +15,7 @@ from annotate.cli import main as annotate
 from annotate.progress import fleiss, gwet_ac1
 from annotate.quality import clean_note
 from conftest import Actions
+from participant_helpers import pickable_point
 from scenegen.dataset import Dataset
 
 
@@ -125,15 +126,10 @@ def test_dashboard_settings_form(app, actions):
 
 # --------------------------------------------------------------------------- m of n, catch, AC1
 
-def centre(view, scene_id, object_id):
-    x, y, w, h = view.objects[(scene_id, object_id)]["bbox"]
-    return x + w / 2, y + h / 2
-
-
 def wrong_click(view, scene_id, target_id):
     """A click on another object (a click on no object is no answer)."""
     for o in view.scenes[scene_id]["objects"]:
-        x, y = centre(view, scene_id, o["object_id"])
+        x, y = pickable_point(view, scene_id, o["object_id"])
         if view.pick(scene_id, x, y) not in (None, target_id):
             return x, y
     raise AssertionError("no other object to click")
@@ -149,7 +145,7 @@ def human_study(app, actions, text="bring me the small thing in that box"):
                      "ON t.id = i.target_id WHERE i.instruction_id = ?", (iid,)).fetchone()
     create_study(db, app.extensions["fetchlab_dataset"], "h", row["split"], "human", 1, 0, 0, 0)
     view = app.extensions["fetchlab_dataset"]
-    return (iid, centre(view, row["scene_id"], row["object_id"]),
+    return (iid, pickable_point(view, row["scene_id"], row["object_id"]),
             wrong_click(view, row["scene_id"], row["object_id"]))
 
 
@@ -232,7 +228,7 @@ def test_catch_accuracy_and_agreement_on_the_dashboard(app, actions):
         for it in actions.db().execute("SELECT * FROM trial_items WHERE session_id = ? ORDER BY "
                                        "idx", (sid,)).fetchall():
             right = not (wrong_on_catch and it["catch"])
-            x, y = (centre if right else wrong_click)(view, it["scene_id"], it["target_id"])
+            x, y = (pickable_point if right else wrong_click)(view, it["scene_id"], it["target_id"])
             r = c.post("/api/study/answer", json={"idx": it["idx"], "x": x, "y": y, "rt_ms": 500})
             assert r.status_code == 200, r.data
     acc = {s["name"]: s for s in subject_accuracy(actions.db())}

@@ -15,16 +15,16 @@ def state(c):
 
 
 def centre(app, s, target=True):
-    """Click coordinates: the centre of the trial's target box (or of another object)."""
+    """Click coordinates on the trial's target (or another object): see pickable_point."""
     view = app.extensions["fetchlab_dataset"]
     from annotate.db import connect
     row = connect(app.config["DATABASE"]).execute(
         "SELECT scene_id, target_id FROM trial_items WHERE idx = ? ORDER BY rowid DESC LIMIT 1",
         (s["idx"],)).fetchone()
+    from participant_helpers import pickable_point
     objs = view.scenes[row["scene_id"]]["objects"]
     obj = next(o for o in objs if (o["object_id"] == row["target_id"]) == target)
-    x, y, w, h = obj["bbox"]
-    return x + w / 2, y + h / 2
+    return pickable_point(view, row["scene_id"], obj["object_id"])
 
 
 def answer(c, s, x, y, rt=900.0):

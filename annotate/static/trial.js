@@ -55,7 +55,7 @@ function drawCursor() {
 
 function drawFeedback(fb) {
   const img = $('scene');
-  drawBoxes(img, $('overlay'), [[fb.target_bbox, GREEN, 4]]);
+  drawBoxes(img, $('overlay'), []);  // sizes and clears the overlay
   const ctx = $('overlay').getContext('2d'), [x, y] = fb.click;
   const r = Math.max(5, img.naturalWidth / 60);
   for (const [colour, width] of [['rgba(0, 0, 0, 0.85)', 5], [MARKER, 3]]) {
@@ -64,6 +64,9 @@ function drawFeedback(fb) {
     ctx.moveTo(x - r * 1.6, y); ctx.lineTo(x + r * 1.6, y); ctx.moveTo(x, y - r * 1.6); ctx.lineTo(x, y + r * 1.6);
     ctx.stroke();
   }
+  // The frame goes on top: around a target smaller than the marker (a domino in a 320-pixel
+  // image) the marker drawn last hid the object meant.
+  strokeFrame(ctx, fb.target_bbox, GREEN, 4);
 }
 
 async function answer(x, y) {
