@@ -202,7 +202,7 @@ def test_mismatched_inputs_are_named(study_ds, tmp_path, capsys):
     ds = variant(study_ds, tmp_path, trials=lie)
     assert f"trial {wrong['trial_id']} says correct=True" in report_error(ds, capsys)
     shutil.rmtree(ds)
-    items = {t["instruction_id"] for t in trials}
+    items = {t["instruction_id"] for t in trials if not t["practice"] and not t.get("catch")}
     short = [p for p in read(study_ds / "predictions" / "full-s1.jsonl")
              if p["instruction_id"] != sorted(items)[0]]
     ds = variant(study_ds, tmp_path, runs={"full-s0": read(study_ds / "predictions" /

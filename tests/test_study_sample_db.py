@@ -77,8 +77,9 @@ def test_people_instructions_come_from_the_database_without_an_export(ds, capsys
 def test_a_database_without_reviews_and_an_explicit_path(ds, tmp_path):
     db = tmp_path / "elsewhere.sqlite3"
     ids = make_db(db, ds, [None])
-    assert study(["sample", str(ds), "--db", str(db), "--origin", "human", "--n", "2",
-                  "--practice", "1", "--name", "old-db"]) == 0
+    assert len(ids) >= 2  # one instruction per object of the test split's scenes
+    assert study(["sample", str(ds), "--db", str(db), "--origin", "human", "--n",
+                  str(len(ids) - 1), "--practice", "1", "--name", "old-db"]) == 0
     sample = json.loads((ds / "studies" / "old-db.json").read_text())
     assert set(sample["items"]) | set(sample["practice"]) <= {i for i, _ in ids}
     assert study(["sample", str(ds), "--db", "none", "--origin", "human", "--n", "2",
